@@ -1,0 +1,5 @@
+//! speed-advisor: energy-optimal stop-to-stop speed profiles for electric vehicles.
+pub mod map;
+pub mod vehicle;
+
+pub use vehicle::Vehicle;
