@@ -1,0 +1,1 @@
+//! Drive cycles (stub; being written).

@@ -1,0 +1,1 @@
+//! Typical baseline (stub; being written).
