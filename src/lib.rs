@@ -1,7 +1,12 @@
 //! speed-advisor: energy-optimal stop-to-stop speed profiles for electric vehicles.
 pub mod cycle;
+pub mod dp;
+pub mod energy;
 pub mod map;
+pub mod planner;
+pub mod problem;
 pub mod profile;
+pub mod sqp;
 pub mod typical;
 pub mod vehicle;
 

@@ -1,0 +1,178 @@
+//! Dynamic programming over speed × distance: the global initializer of the planner
+//! and, on a fine grid, the reference ("oracle") solution in tests.
+//!
+//! Stages are `K` equal time steps over the problem's duration. The state at stage `k`
+//! is a speed on the grid `v_i = i·Δv` (`i = 0 … ⌈v_max/Δv⌉`) and the distance covered
+//! `x ∈ [0, X]`, kept continuous: the value function `V_k(v_i, x)` is stored on `n_x`
+//! distance nodes and linearly interpolated between them. A transition `v_i → v_j` costs
+//! the battery energy of that step from [`EnergyModel`] (eq. 10, without the transient
+//! penalty, which depends on the previous step) and covers `½(v_i + v_j)·Δt`; it is
+//! allowed only within the acceleration bounds and the motor envelope. At the last stage
+//! the vehicle must be at rest; a shortfall in distance costs `W·(X − x)` with `W` far
+//! above the energy of driving a metre, so the optimum ends at `X` to within the grid.
+//!
+//! The grid error is of order `Δv`: a speed grid cannot represent coasting except by
+//! alternating small positive and negative forces, which an η-map charges `1/η` and
+//! refunds only `η`. A raw DP path is therefore a seed (and an upper bound), not the
+//! optimum; polished by the SQP it is the reference the planner is tested against.
+
+use crate::energy::EnergyModel;
+use crate::problem::Problem;
+use crate::profile::SpeedProfile;
+
+/// DP grid settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DpSettings {
+    /// Number of time stages `K`.
+    pub stages: usize,
+    /// Speed grid step `Δv`, m/s.
+    pub speed_step_mps: f64,
+    /// Number of distance nodes `n_x` of the value function.
+    pub distance_nodes: usize,
+}
+
+impl DpSettings {
+    /// The coarse grid used as the planner's global initializer.
+    pub fn coarse(problem: &Problem) -> Self {
+        let stages = problem.n_steps.min(40 + (problem.duration_s() / 10.0) as usize).max(2);
+        Self { stages, speed_step_mps: 0.5, distance_nodes: 160 }
+    }
+
+    /// The fine grid used as the test oracle: one stage per problem step, Δv = 0.2 m/s.
+    pub fn fine(problem: &Problem) -> Self {
+        Self { stages: problem.n_steps, speed_step_mps: 0.2, distance_nodes: 800 }
+    }
+}
+
+/// A DP solution.
+#[derive(Debug, Clone)]
+pub struct DpSolution {
+    /// The optimal path on the DP's own grid (`stages` steps).
+    pub profile: SpeedProfile,
+    /// Its battery energy by the energy model, J.
+    pub energy_j: f64,
+    /// Distance the path covers minus `X`, m.
+    pub distance_error_m: f64,
+}
+
+const BIG: f64 = 1e30;
+
+/// Solves the DP. Returns `None` if no grid path reaches the stop (grid too coarse).
+pub fn solve(problem: &Problem, settings: &DpSettings) -> Option<DpSolution> {
+    let k_stages = settings.stages.max(2);
+    let dt = problem.duration_s() / k_stages as f64;
+    let x_total = problem.distance_m();
+    let v_max = problem.v_max_mps;
+    let n_v = ((v_max / settings.speed_step_mps).ceil() as usize).max(1);
+    let dv = v_max / n_v as f64;
+    let speeds: Vec<f64> = (0..=n_v).map(|i| i as f64 * dv).collect();
+    let n_x = settings.distance_nodes.max(2);
+    let dx = x_total / (n_x - 1) as f64;
+    let model = EnergyModel { penalty: Default::default(), ..problem.energy_model() };
+    let veh = &problem.vehicle;
+    let (a_max, d_max) = (veh.max_accel_mps2, veh.max_decel_mps2);
+
+    // Allowed transitions and their cost from a speed `va` to grid speeds.
+    let transitions = |va: f64| -> Vec<(usize, f64, f64)> {
+        let lo = ((va - d_max * dt) / dv - 1e-9).ceil().max(0.0) as usize;
+        let hi = (((va + a_max * dt) / dv + 1e-9).floor().max(0.0) as usize).min(n_v);
+        (lo..=hi)
+            .filter_map(|j| {
+                let vb = speeds[j];
+                let kin = model.kinematics(va, vb, dt);
+                let m = &veh.motor;
+                let p = kin.torque * kin.omega;
+                if kin.torque > model.traction_torque_limit(kin.omega) * (1.0 + 1e-9)
+                    || kin.torque < -m.regen_torque_nm
+                    || p < -m.regen_power_w
+                {
+                    return None;
+                }
+                let b = model.branches(&kin, dt);
+                Some((j, b.fwd.max(b.reg), 0.5 * (va + vb) * dt))
+            })
+            .collect()
+    };
+    let table: Vec<Vec<(usize, f64, f64)>> = speeds.iter().map(|&v| transitions(v)).collect();
+    // Reachability bound on speed at each stage (prunes states).
+    let (fast, _) = problem.fastest_profile(k_stages, dt);
+    let cap: Vec<usize> = fast
+        .speeds_mps
+        .iter()
+        .map(|&u| (((u / dv) + 1e-6).floor() as usize + 1).min(n_v))
+        .collect();
+
+    // Energy of a metre at the most expensive plausible rate sets the shortfall weight.
+    let w_short = 50.0 * veh.effective_mass_kg() * a_max.max(1.0);
+    let interp = |vf: &[f64], x: f64| -> f64 {
+        if x > x_total + 1e-9 * x_total.max(1.0) {
+            return BIG;
+        }
+        let u = (x / dx).clamp(0.0, (n_x - 1) as f64);
+        let j = (u.floor() as usize).min(n_x - 2);
+        let f = u - j as f64;
+        vf[j] * (1.0 - f) + vf[j + 1] * f
+    };
+
+    // values[k][i * n_x + jx]
+    let mut values: Vec<Vec<f64>> = vec![vec![BIG; (n_v + 1) * n_x]; k_stages + 1];
+    for jx in 0..n_x {
+        values[k_stages][jx] = w_short * (x_total - jx as f64 * dx);
+    }
+    for k in (1..k_stages).rev() {
+        let (head, tail) = values.split_at_mut(k + 1);
+        let next = &tail[0];
+        let cur = &mut head[k];
+        for i in 0..=cap[k].min(n_v) {
+            for &(j, cost, dist) in &table[i] {
+                if j > cap[k + 1] {
+                    continue;
+                }
+                let vf = &next[j * n_x..(j + 1) * n_x];
+                for jx in 0..n_x {
+                    let val = cost + interp(vf, jx as f64 * dx + dist);
+                    let slot = &mut cur[i * n_x + jx];
+                    if val < *slot {
+                        *slot = val;
+                    }
+                }
+            }
+        }
+    }
+
+    // Forward rollout with the continuous distance.
+    let mut path = Vec::with_capacity(k_stages + 1);
+    let v0 = problem.v0_mps();
+    path.push(v0);
+    let mut x = 0.0;
+    let first = transitions(v0);
+    let choose = |k: usize, options: &[(usize, f64, f64)], x: f64| -> Option<(usize, f64)> {
+        let mut best: Option<(usize, f64, f64)> = None;
+        for &(j, cost, dist) in options {
+            if j > cap[k + 1] {
+                continue;
+            }
+            let vf = &values[k + 1][j * n_x..(j + 1) * n_x];
+            let val = cost + interp(vf, x + dist);
+            if val < BIG / 2.0 && best.is_none_or(|b| val < b.1) {
+                best = Some((j, val, dist));
+            }
+        }
+        best.map(|(j, _, d)| (j, d))
+    };
+    let (mut i, d) = choose(0, &first, x)?;
+    x += d;
+    path.push(speeds[i]);
+    for k in 1..k_stages {
+        let (j, d) = choose(k, &table[i], x)?;
+        i = j;
+        x += d;
+        path.push(speeds[i]);
+    }
+    if i != 0 {
+        return None;
+    }
+    let profile = SpeedProfile::new(dt, path);
+    let energy_j = model.evaluate(&profile).total_j;
+    Some(DpSolution { distance_error_m: profile.distance_m() - x_total, profile, energy_j })
+}

@@ -1,0 +1,1021 @@
+//! Sequential quadratic programming on the discretized problem (eq. 12), each
+//! iteration a convex QP solved by Clarabel.
+//!
+//! # The lifted problem
+//! With the epigraph variables `s_n` of eq. 10 and elastic variables `t_n ≥ 0` for the
+//! motor envelope, the NLP is
+//!
+//! ```text
+//! min  Σ_n s_n + ν·Σ_n t_n
+//! s.t. s_n ≥ (1 + p·w_n)·f_n(v),  s_n ≥ g_n(v)          (forward / regenerative branch)
+//!      c_nj(v) ≤ t_n,  j ∈ {T ≤ T_peak, Tω ≤ P_peak, −T ≤ T_reg, −Tω ≤ P_reg}
+//!      linear: distance, 0 ≤ v ≤ v_max, acceleration bounds
+//! ```
+//!
+//! For η-maps `f = E/η`, `g = η·E` (exact for eq. 10 since `η ≤ 1`); for the loss model
+//! `f = g = E + P_loss·Δt`. At a solution `s_n = max(…)` is the battery energy of step `n`.
+//!
+//! # One iteration
+//! At the iterate `v` the QP in the step `d` (interior speeds), `s` and `t` is
+//!
+//! ```text
+//! min  ½ dᵀ H d + Σ s_n + ν Σ t_n
+//! s.t. b_nk(v) + ∇b_nk(v)·d ≤ s_n,  c_nj(v) + ∇c_nj(v)·d ≤ t_n,  t ≥ 0,
+//!      linear constraints in v + d,  |d|∞ ≤ Δ            (trust region)
+//! ```
+//!
+//! `H` is the Hessian of the Lagrangian, `Σ λ_nk ∇²b_nk + Σ μ_nj ∇²c_nj`, assembled from the
+//! 2×2 blocks of each step (finite differences of the analytic gradients w.r.t.
+//! `(v_n, v_{n+1})`), each block made positive semidefinite by clipping its eigenvalues at
+//! 0, plus a small floor. The multipliers `λ, μ` come from the previous QP (cold: `λ = 1`
+//! on the active branch). The QP's sparsity is fixed by N, so it is built once and only
+//! its values are updated ([`clarabel::solver::DefaultSolver::update_data`]).
+//!
+//! Globalization is a trust region on the exact ℓ1 merit
+//! `φ(v) = Σ_n ΔE_bat[n](v) + ν Σ_n max(0, max_j c_nj(v))`, whose QP model is the QP's
+//! objective: a step is taken when the actual decrease is a fair fraction of the predicted
+//! one. The iteration stops on a KKT residual (stationarity `‖H d‖∞`, complementarity of
+//! the branch and envelope rows at `v`, envelope violation), or reports why not in
+//! [`SqpStatus`].
+//!
+//! # Requirements on the problem
+//! The start point must satisfy the linear constraints; [`project`] makes any guess do so.
+//!
+//! # References
+//! Nocedal & Wright, *Numerical Optimization*, 2nd ed., ch. 18 (SQP, ℓ1 merit, trust
+//! regions); Fletcher, *Practical Methods of Optimization*, ch. 14 (SL1QP).
+
+use crate::energy::{EnergyBreakdown, EnergyModel};
+use crate::problem::Problem;
+use crate::profile::SpeedProfile;
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use std::time::Duration;
+
+/// Energy unit inside the QP, J (the QP works in kJ).
+const ENERGY_SCALE_J: f64 = 1000.0;
+
+/// A source of elapsed time, injected so that the core reads no clock itself.
+pub trait Stopwatch {
+    /// Time elapsed since the solve began.
+    fn elapsed(&self) -> Duration;
+}
+
+/// A stopwatch that never advances: deterministic runs (tests, replay).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoClock;
+
+impl Stopwatch for NoClock {
+    fn elapsed(&self) -> Duration {
+        Duration::ZERO
+    }
+}
+
+/// SQP settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SqpSettings {
+    /// Maximum number of SQP iterations (QP solves).
+    pub max_iter: usize,
+    /// KKT residual below which the iterate is optimal (kJ per m/s).
+    pub tol_kkt: f64,
+    /// Relative predicted decrease below which no progress is possible.
+    pub tol_decrease: f64,
+    /// Initial trust-region radius, m/s.
+    pub tr_initial_mps: f64,
+    /// Smallest trust-region radius before the run is declared stalled, m/s.
+    pub tr_min_mps: f64,
+    /// ℓ1 penalty on motor-envelope violation (kJ per unit of relative violation).
+    pub penalty_nu: f64,
+    /// Floor added to the Hessian diagonal (kJ per (m/s)²).
+    pub hessian_floor: f64,
+    /// Iteration limit of each QP.
+    pub qp_max_iter: u32,
+    /// Wall-time budget; checked between iterations with the injected stopwatch.
+    pub time_budget: Option<Duration>,
+}
+
+impl Default for SqpSettings {
+    fn default() -> Self {
+        Self {
+            max_iter: 200,
+            tol_kkt: 1e-5,
+            tol_decrease: 1e-11,
+            tr_initial_mps: 1.0,
+            tr_min_mps: 1e-9,
+            penalty_nu: 1e3,
+            hessian_floor: 1e-6,
+            qp_max_iter: 60,
+            time_budget: None,
+        }
+    }
+}
+
+/// Why the SQP stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[non_exhaustive]
+pub enum SqpStatus {
+    /// KKT residual below tolerance.
+    Solved,
+    /// Iteration limit reached; the last accepted iterate is returned.
+    MaxIterations,
+    /// No further decrease possible (trust region collapsed or no predicted decrease)
+    /// while the KKT residual is still above tolerance.
+    Stalled,
+    /// The time budget ran out.
+    TimeBudget,
+    /// A QP failed (numerical error); the last accepted iterate is returned.
+    QpFailed,
+}
+
+impl SqpStatus {
+    /// Text for logs and tables.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            SqpStatus::Solved => "Solved",
+            SqpStatus::MaxIterations => "MaxIterations",
+            SqpStatus::Stalled => "Stalled",
+            SqpStatus::TimeBudget => "TimeBudget",
+            SqpStatus::QpFailed => "QpFailed",
+        }
+    }
+}
+
+/// Multipliers of the nonlinear constraints, per step, for warm starts.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Multipliers {
+    /// `[λ_fwd, λ_reg]` of each step (they sum to 1).
+    pub branch: Vec<[f64; 2]>,
+    /// `[μ_T, μ_P, μ_Treg, μ_Preg]` of each step.
+    pub envelope: Vec<[f64; 4]>,
+}
+
+impl Multipliers {
+    /// Resamples per-step multipliers to `n` steps by nearest step in normalized time,
+    /// skipping the first `shift_steps` (fractional) steps of the old grid.
+    pub fn shifted(&self, shift_steps: f64, old_dt: f64, new_dt: f64, n: usize) -> Multipliers {
+        let m = self.branch.len();
+        if m == 0 {
+            return Multipliers::default();
+        }
+        let pick = |k: usize| -> usize {
+            let t = shift_steps * old_dt + (k as f64 + 0.5) * new_dt;
+            ((t / old_dt).floor() as usize).min(m - 1)
+        };
+        Multipliers {
+            branch: (0..n).map(|k| self.branch[pick(k)]).collect(),
+            envelope: (0..n).map(|k| self.envelope.get(pick(k)).copied().unwrap_or_default()).collect(),
+        }
+    }
+}
+
+/// An SQP result.
+#[derive(Debug, Clone)]
+pub struct SqpResult {
+    /// The profile (on the problem's grid).
+    pub profile: SpeedProfile,
+    /// Its energy by the energy model (total and per step).
+    pub energy: EnergyBreakdown,
+    /// SQP iterations (QP solves).
+    pub iterations: usize,
+    /// Final KKT residual.
+    pub kkt_residual: f64,
+    /// Why it stopped.
+    pub status: SqpStatus,
+    /// Time from the injected stopwatch.
+    pub solve_time: Duration,
+    /// Final multipliers.
+    pub multipliers: Multipliers,
+}
+
+/// A start point: a guess on the problem's grid and, for warm starts, multipliers.
+#[derive(Debug, Clone)]
+pub struct StartPoint {
+    /// The guess.
+    pub profile: SpeedProfile,
+    /// Multipliers from a previous solve (shifted), if any.
+    pub multipliers: Option<Multipliers>,
+}
+
+/// Fixed-pattern sparse matrix builder: entries are registered once, then values are
+/// written by slot.
+#[derive(Debug, Default)]
+struct Pattern {
+    entries: Vec<(usize, usize)>,
+}
+
+impl Pattern {
+    fn add(&mut self, row: usize, col: usize) -> usize {
+        self.entries.push((row, col));
+        self.entries.len() - 1
+    }
+
+    /// Builds the CSC structure; returns it and the CSC position of every slot.
+    fn finalize(&self, m: usize, n: usize) -> (CscMatrix<f64>, Vec<usize>) {
+        let mut order: Vec<usize> = (0..self.entries.len()).collect();
+        order.sort_by_key(|&i| (self.entries[i].1, self.entries[i].0));
+        let mut colptr = vec![0usize; n + 1];
+        let mut rowval = Vec::with_capacity(order.len());
+        let mut pos = vec![0usize; self.entries.len()];
+        for (p, &i) in order.iter().enumerate() {
+            let (r, c) = self.entries[i];
+            colptr[c + 1] += 1;
+            rowval.push(r);
+            pos[i] = p;
+        }
+        for c in 0..n {
+            colptr[c + 1] += colptr[c];
+        }
+        let nz = vec![0.0; order.len()];
+        (CscMatrix::new(m, n, colptr, rowval, nz), pos)
+    }
+}
+
+/// Row and slot layout of the QP for N steps.
+struct Layout {
+    n: usize,
+    nd: usize,
+    rows: usize,
+    cols: usize,
+    /// Window of the transient penalty in steps (0 when inactive).
+    k_pen: usize,
+    // Row offsets.
+    r_vup: usize,
+    r_vlo: usize,
+    r_aup: usize,
+    r_alo: usize,
+    r_fwd: usize,
+    r_reg: usize,
+    r_env: usize,
+    r_tnn: usize,
+    // A slots.
+    a_dist: Vec<usize>,
+    a_vup: Vec<usize>,
+    a_vlo: Vec<usize>,
+    a_acc: Vec<[Option<usize>; 4]>,
+    /// Forward-branch row of step n: (node index, slot) pairs, then the s slot.
+    a_fwd: Vec<(Vec<(usize, usize)>, usize)>,
+    a_reg: Vec<([Option<usize>; 2], usize)>,
+    a_env: Vec<[([Option<usize>; 2], usize); 4]>,
+    a_tnn: Vec<usize>,
+    a_pos: Vec<usize>,
+    a_csc: CscMatrix<f64>,
+    // P slots: diagonal of node i (1..N-1) and super-diagonal (i, i+1).
+    p_diag: Vec<usize>,
+    p_off: Vec<usize>,
+    p_pos: Vec<usize>,
+    p_csc: CscMatrix<f64>,
+}
+
+impl Layout {
+    fn new(n: usize, k_pen: usize) -> Self {
+        let nd = n - 1;
+        let col_d = |node: usize| -> Option<usize> { (1..n).contains(&node).then(|| node - 1) };
+        let col_s = |step: usize| nd + step;
+        let col_t = |step: usize| nd + n + step;
+        let cols = nd + 2 * n;
+        let mut a = Pattern::default();
+        let mut row = 0;
+        let a_dist: Vec<usize> = (0..nd).map(|i| a.add(row, i)).collect();
+        row += 1;
+        let r_vup = row;
+        let a_vup: Vec<usize> = (0..nd).map(|i| a.add(r_vup + i, i)).collect();
+        row += nd;
+        let r_vlo = row;
+        let a_vlo: Vec<usize> = (0..nd).map(|i| a.add(r_vlo + i, i)).collect();
+        row += nd;
+        let r_aup = row;
+        row += n;
+        let r_alo = row;
+        row += n;
+        let mut a_acc = Vec::with_capacity(n);
+        for s in 0..n {
+            let mut slots = [None; 4];
+            if let Some(c) = col_d(s) {
+                slots[0] = Some(a.add(r_aup + s, c));
+                slots[2] = Some(a.add(r_alo + s, c));
+            }
+            if let Some(c) = col_d(s + 1) {
+                slots[1] = Some(a.add(r_aup + s, c));
+                slots[3] = Some(a.add(r_alo + s, c));
+            }
+            a_acc.push(slots);
+        }
+        let r_fwd = row;
+        row += n;
+        let r_reg = row;
+        row += n;
+        let mut a_fwd = Vec::with_capacity(n);
+        let mut a_reg = Vec::with_capacity(n);
+        for s in 0..n {
+            let lo = s.saturating_sub(k_pen);
+            let nodes: Vec<(usize, usize)> = (lo..=s + 1)
+                .filter_map(|node| col_d(node).map(|c| (node, a.add(r_fwd + s, c))))
+                .collect();
+            let ss = a.add(r_fwd + s, col_s(s));
+            a_fwd.push((nodes, ss));
+            let pair = [col_d(s).map(|c| a.add(r_reg + s, c)), col_d(s + 1).map(|c| a.add(r_reg + s, c))];
+            let sr = a.add(r_reg + s, col_s(s));
+            a_reg.push((pair, sr));
+        }
+        let r_env = row;
+        row += 4 * n;
+        let mut a_env = Vec::with_capacity(n);
+        for s in 0..n {
+            let mut e = [([None, None], 0usize); 4];
+            for (j, slot) in e.iter_mut().enumerate() {
+                let r = r_env + 4 * s + j;
+                let pair = [col_d(s).map(|c| a.add(r, c)), col_d(s + 1).map(|c| a.add(r, c))];
+                *slot = (pair, a.add(r, col_t(s)));
+            }
+            a_env.push(e);
+        }
+        let r_tnn = row;
+        let a_tnn: Vec<usize> = (0..n).map(|s| a.add(r_tnn + s, col_t(s))).collect();
+        row += n;
+        let rows = row;
+        let (a_csc, a_pos) = a.finalize(rows, cols);
+        let mut p = Pattern::default();
+        let p_diag: Vec<usize> = (0..nd).map(|i| p.add(i, i)).collect();
+        let p_off: Vec<usize> = (0..nd.saturating_sub(1)).map(|i| p.add(i, i + 1)).collect();
+        let (p_csc, p_pos) = p.finalize(cols, cols);
+        Layout {
+            n,
+            nd,
+            rows,
+            cols,
+            k_pen,
+            r_vup,
+            r_vlo,
+            r_aup,
+            r_alo,
+            r_fwd,
+            r_reg,
+            r_env,
+            r_tnn,
+            a_dist,
+            a_vup,
+            a_vlo,
+            a_acc,
+            a_fwd,
+            a_reg,
+            a_env,
+            a_tnn,
+            a_pos,
+            a_csc,
+            p_diag,
+            p_off,
+            p_pos,
+            p_csc,
+        }
+    }
+}
+
+/// The QP workspace: a Clarabel solver built once for a given N and penalty window.
+struct Workspace {
+    layout: Layout,
+    solver: Option<DefaultSolver<f64>>,
+    a_nz: Vec<f64>,
+    p_nz: Vec<f64>,
+    q: Vec<f64>,
+    b: Vec<f64>,
+}
+
+/// Linearization of the nonlinear functions at an iterate.
+struct Linearization {
+    /// Battery energy of each step (kJ), the merit's first part.
+    battery: Vec<f64>,
+    fwd: Vec<f64>,
+    /// Gradient of the forward branch (penalised) w.r.t. the nodes n−K … n+1.
+    d_fwd: Vec<Vec<f64>>,
+    reg: Vec<f64>,
+    d_reg: Vec<[f64; 2]>,
+    env: Vec<[f64; 4]>,
+    d_env: Vec<[[f64; 2]; 4]>,
+    /// Penalty factor (1 + p w_n) per step.
+    factor: Vec<f64>,
+}
+
+/// The SQP solver; keeps its QP workspace between solves of the same size.
+pub struct Sqp {
+    /// Settings.
+    pub settings: SqpSettings,
+    workspace: Option<Workspace>,
+}
+
+impl std::fmt::Debug for Sqp {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Sqp").field("settings", &self.settings).finish_non_exhaustive()
+    }
+}
+
+fn qp_settings(max_iter: u32) -> DefaultSettings<f64> {
+    DefaultSettingsBuilder::default()
+        .verbose(false)
+        .presolve_enable(false)
+        .input_sparse_dropzeros(false)
+        .max_iter(max_iter)
+        .tol_gap_abs(1e-9)
+        .tol_gap_rel(1e-9)
+        .tol_feas(1e-9)
+        .build()
+        .expect("static Clarabel settings are valid")
+}
+
+/// Nonlinear functions of one step, as a closure of the step's two speeds.
+struct StepFns<'m> {
+    model: EnergyModel<'m>,
+    dt: f64,
+}
+
+impl StepFns<'_> {
+    /// `(fwd, d_fwd, reg, d_reg)` (J) at `(va, vb)`; the forward branch without penalty.
+    fn branches(&self, va: f64, vb: f64) -> (f64, [f64; 2], f64, [f64; 2]) {
+        let kin = self.model.kinematics(va, vb, self.dt);
+        let b = self.model.branches(&kin, self.dt);
+        (b.fwd, b.d_fwd, b.reg, b.d_reg)
+    }
+
+    /// Envelope functions `c_j ≤ 0` (relative) and gradients at `(va, vb)`.
+    fn envelope(&self, va: f64, vb: f64) -> ([f64; 4], [[f64; 2]; 4]) {
+        let kin = self.model.kinematics(va, vb, self.dt);
+        let m = &self.model.vehicle.motor;
+        let (t, w) = (kin.torque, kin.omega);
+        let p = t * w;
+        let dp = [kin.d_torque[0] * w + t * kin.d_omega[0], kin.d_torque[1] * w + t * kin.d_omega[1]];
+        let preg = m.regen_power_w.max(1.0);
+        (
+            [t / m.peak_torque_nm - 1.0, p / m.peak_power_w - 1.0, -t / m.regen_torque_nm - 1.0, -p / preg - 1.0],
+            [
+                [kin.d_torque[0] / m.peak_torque_nm, kin.d_torque[1] / m.peak_torque_nm],
+                [dp[0] / m.peak_power_w, dp[1] / m.peak_power_w],
+                [-kin.d_torque[0] / m.regen_torque_nm, -kin.d_torque[1] / m.regen_torque_nm],
+                [-dp[0] / preg, -dp[1] / preg],
+            ],
+        )
+    }
+}
+
+/// Makes a symmetric tridiagonal matrix (diagonal `d`, super-diagonal `e`) positive
+/// definite in place by the modified Cholesky factorization of Gill, Murray and Wright
+/// (Practical Optimization, 1981, §4.4.2.2), restricted to a tridiagonal matrix: the
+/// factor `L·D·Lᵀ` is again tridiagonal, equals the input where it was sufficiently
+/// positive definite, and has `|L_{i+1,i}|·√D_i ≤ β` elsewhere.
+pub(crate) fn modified_ldl(d: &mut [f64], e: &mut [f64], floor: f64) {
+    let n = d.len();
+    if n == 0 {
+        return;
+    }
+    let gamma = d.iter().fold(0.0f64, |a, &x| a.max(x.abs()));
+    let xi = e.iter().fold(0.0f64, |a, &x| a.max(x.abs()));
+    let nn = (n as f64).max(2.0);
+    let beta2 = gamma.max(xi / (nn * nn - 1.0).sqrt()).max(f64::EPSILON);
+    let delta = floor.max(1e-12 * gamma);
+    // D and the sub-diagonal of L.
+    let mut dd = vec![0.0; n];
+    let mut l = vec![0.0; n.saturating_sub(1)];
+    let mut c = d[0];
+    for j in 0..n {
+        let theta = if j + 1 < n { e[j].abs() } else { 0.0 };
+        dd[j] = c.abs().max(theta * theta / beta2).max(delta);
+        if j + 1 < n {
+            l[j] = e[j] / dd[j];
+            c = d[j + 1] - l[j] * e[j];
+        }
+    }
+    // Re-assemble L·D·Lᵀ.
+    for j in 0..n {
+        d[j] = dd[j] + if j >= 1 { l[j - 1] * l[j - 1] * dd[j - 1] } else { 0.0 };
+        if j + 1 < n {
+            e[j] = l[j] * dd[j];
+        }
+    }
+}
+
+/// Eigenvalue-clipped symmetric 2×2 block `[a b; b c]`.
+fn clip_psd(a: f64, b: f64, c: f64) -> (f64, f64, f64) {
+    let tr = 0.5 * (a + c);
+    let det_part = (0.25 * (a - c) * (a - c) + b * b).sqrt();
+    let l1 = tr + det_part;
+    let l2 = tr - det_part;
+    if l2 >= 0.0 {
+        return (a, b, c);
+    }
+    if l1 <= 0.0 {
+        return (0.0, 0.0, 0.0);
+    }
+    // Keep only the positive eigenpair: l1·u·uᵀ.
+    let (ux, uy) = if b.abs() > 1e-300 {
+        let (x, y) = (b, l1 - a);
+        let nrm = (x * x + y * y).sqrt();
+        (x / nrm, y / nrm)
+    } else if a >= c {
+        (1.0, 0.0)
+    } else {
+        (0.0, 1.0)
+    };
+    (l1 * ux * ux, l1 * ux * uy, l1 * uy * uy)
+}
+
+impl Sqp {
+    /// A solver with the given settings.
+    pub fn new(settings: SqpSettings) -> Self {
+        Self { settings, workspace: None }
+    }
+
+    /// Linearizes everything at `v` (node speeds, v_0 … v_N).
+    fn linearize(&self, problem: &Problem, v: &[f64], k_pen: usize) -> Linearization {
+        let n = problem.n_steps;
+        let dt = problem.dt_s;
+        let model = problem.energy_model();
+        let fns = StepFns { model, dt };
+        let kins: Vec<_> = v.windows(2).map(|w| model.kinematics(w[0], w[1], dt)).collect();
+        let torques: Vec<f64> = kins.iter().map(|k| k.torque).collect();
+        let weights = model.penalty_weights(&torques, dt);
+        let sig = if k_pen > 0 { model.increase_indicators(&torques) } else { Vec::new() };
+        let p = problem.request.penalty.fraction;
+        let s = 1.0 / ENERGY_SCALE_J;
+        let mut lin = Linearization {
+            battery: Vec::with_capacity(n),
+            fwd: Vec::with_capacity(n),
+            d_fwd: Vec::with_capacity(n),
+            reg: Vec::with_capacity(n),
+            d_reg: Vec::with_capacity(n),
+            env: Vec::with_capacity(n),
+            d_env: Vec::with_capacity(n),
+            factor: Vec::with_capacity(n),
+        };
+        for step in 0..n {
+            let (f, df, g, dg) = fns.branches(v[step], v[step + 1]);
+            let factor = 1.0 + p * weights[step];
+            let fwd = factor * f;
+            let lo = step.saturating_sub(k_pen);
+            let mut grad = vec![0.0; step + 2 - lo];
+            grad[step - lo] += factor * df[0];
+            grad[step + 1 - lo] += factor * df[1];
+            if k_pen > 0 && p > 0.0 && f > 0.0 {
+                // d w_n / d T_j for j in the window, then T_j's dependence on v_j, v_{j+1}.
+                let first = (step + 1).saturating_sub(k_pen);
+                let prod: f64 = sig[first..=step].iter().map(|x| 1.0 - x.0).product();
+                for j in first..=step {
+                    let one_minus = 1.0 - sig[j].0;
+                    let others = if one_minus.abs() > 1e-12 {
+                        prod / one_minus
+                    } else {
+                        sig[first..=step]
+                            .iter()
+                            .enumerate()
+                            .filter(|(i, _)| first + i != j)
+                            .map(|(_, x)| 1.0 - x.0)
+                            .product()
+                    };
+                    let dw_dsig = others;
+                    let ds = sig[j].1; // dσ_j / d(T_j − T_{j−1})
+                    let coef = p * f * dw_dsig * ds;
+                    // + dT_j
+                    grad[j - lo] += coef * kins[j].d_torque[0];
+                    grad[j + 1 - lo] += coef * kins[j].d_torque[1];
+                    // − dT_{j−1}
+                    if j >= 1 {
+                        let jm = j - 1;
+                        if jm >= lo {
+                            grad[jm - lo] -= coef * kins[jm].d_torque[0];
+                            grad[jm + 1 - lo] -= coef * kins[jm].d_torque[1];
+                        }
+                    }
+                }
+            }
+            let (e, de) = fns.envelope(v[step], v[step + 1]);
+            lin.battery.push(fwd.max(g) * s);
+            lin.fwd.push(fwd * s);
+            lin.d_fwd.push(grad.into_iter().map(|x| x * s).collect());
+            lin.reg.push(g * s);
+            lin.d_reg.push([dg[0] * s, dg[1] * s]);
+            lin.env.push(e);
+            lin.d_env.push(de);
+            lin.factor.push(factor);
+        }
+        lin
+    }
+
+    /// Merit `φ(v)` in kJ: battery energy plus ν·envelope violation.
+    fn merit(&self, lin: &Linearization) -> f64 {
+        let e: f64 = lin.battery.iter().sum();
+        let viol: f64 = lin.env.iter().map(|c| c.iter().fold(0.0f64, |a, &x| a.max(x))).sum();
+        e + self.settings.penalty_nu * viol
+    }
+
+    /// Hessian of the Lagrangian, written into the workspace's P values.
+    fn hessian(&self, problem: &Problem, v: &[f64], lin: &Linearization, mult: &Multipliers, ws: &mut Workspace) {
+        let n = problem.n_steps;
+        let dt = problem.dt_s;
+        let fns = StepFns { model: problem.energy_model(), dt };
+        let lay = &ws.layout;
+        let mut diag = vec![0.0; lay.nd];
+        let mut off = vec![0.0; lay.nd.saturating_sub(1)];
+        let s = 1.0 / ENERGY_SCALE_J;
+        for step in 0..n {
+            let (va, vb) = (v[step], v[step + 1]);
+            let h = 1e-5 * (1.0 + va.abs().max(vb.abs()));
+            let lam = mult.branch.get(step).copied().unwrap_or([0.5, 0.5]);
+            let mu = mult.envelope.get(step).copied().unwrap_or_default();
+            let active_env: bool = mu.iter().any(|&m| m > 0.0);
+            let mut blk = [[0.0f64; 2]; 2];
+            for (col, (pa, pb)) in [(h, 0.0), (0.0, h)].into_iter().enumerate() {
+                let (_, dfp, _, dgp) = fns.branches(va + pa, vb + pb);
+                let (_, dfm, _, dgm) = fns.branches(va - pa, vb - pb);
+                for r in 0..2 {
+                    blk[r][col] += s
+                        * (lam[0] * lin.factor[step] * (dfp[r] - dfm[r]) + lam[1] * (dgp[r] - dgm[r]))
+                        / (2.0 * h);
+                }
+                if active_env {
+                    let (_, dep) = fns.envelope(va + pa, vb + pb);
+                    let (_, dem) = fns.envelope(va - pa, vb - pb);
+                    for j in 0..4 {
+                        for r in 0..2 {
+                            blk[r][col] += mu[j] * (dep[j][r] - dem[j][r]) / (2.0 * h);
+                        }
+                    }
+                }
+            }
+            let (a, b, c) = (blk[0][0], 0.5 * (blk[0][1] + blk[1][0]), blk[1][1]);
+            let ia = (1..n).contains(&step).then(|| step - 1);
+            let ib = (1..n).contains(&(step + 1)).then_some(step);
+            if let Some(i) = ia {
+                diag[i] += a;
+            }
+            if let Some(i) = ib {
+                diag[i] += c;
+            }
+            if let (Some(i), Some(_)) = (ia, ib) {
+                off[i] += b;
+            }
+        }
+        modified_ldl(&mut diag, &mut off, self.settings.hessian_floor);
+        for (i, &d) in diag.iter().enumerate() {
+            ws.p_nz[lay.p_pos[lay.p_diag[i]]] = d;
+        }
+        for (i, &o) in off.iter().enumerate() {
+            ws.p_nz[lay.p_pos[lay.p_off[i]]] = o;
+        }
+    }
+
+    /// Writes A, b, q for the iterate `v` with trust radius `radius`.
+    fn fill(&self, problem: &Problem, v: &[f64], lin: &Linearization, radius: f64, ws: &mut Workspace) {
+        let lay = &ws.layout;
+        let n = lay.n;
+        let a = &mut ws.a_nz;
+        let b = &mut ws.b;
+        let set = |a: &mut Vec<f64>, slot: usize, val: f64| a[lay.a_pos[slot]] = val;
+        let dist: f64 = v.windows(2).map(|w| 0.5 * (w[0] + w[1]) * problem.dt_s).sum();
+        for &sl in &lay.a_dist {
+            set(a, sl, 1.0);
+        }
+        b[0] = (problem.distance_m() - dist) / problem.dt_s;
+        for i in 0..lay.nd {
+            let vi = v[i + 1];
+            set(a, lay.a_vup[i], 1.0);
+            b[lay.r_vup + i] = (problem.v_max_mps - vi).max(0.0).min(radius);
+            set(a, lay.a_vlo[i], -1.0);
+            b[lay.r_vlo + i] = vi.max(0.0).min(radius);
+        }
+        let (lo, hi) = problem.step_bounds();
+        for s in 0..n {
+            let dvs = v[s + 1] - v[s];
+            let sl = lay.a_acc[s];
+            if let Some(x) = sl[0] {
+                set(a, x, -1.0);
+            }
+            if let Some(x) = sl[1] {
+                set(a, x, 1.0);
+            }
+            if let Some(x) = sl[2] {
+                set(a, x, 1.0);
+            }
+            if let Some(x) = sl[3] {
+                set(a, x, -1.0);
+            }
+            b[lay.r_aup + s] = (hi - dvs).max(0.0);
+            b[lay.r_alo + s] = (dvs - lo).max(0.0);
+        }
+        for s in 0..n {
+            let lo_node = s.saturating_sub(lay.k_pen);
+            let (nodes, ss) = &lay.a_fwd[s];
+            for &(node, slot) in nodes {
+                set(a, slot, lin.d_fwd[s][node - lo_node]);
+            }
+            set(a, *ss, -1.0);
+            b[lay.r_fwd + s] = -lin.fwd[s];
+            let (pair, sr) = &lay.a_reg[s];
+            for (k, slot) in pair.iter().enumerate() {
+                if let Some(x) = slot {
+                    set(a, *x, lin.d_reg[s][k]);
+                }
+            }
+            set(a, *sr, -1.0);
+            b[lay.r_reg + s] = -lin.reg[s];
+            for j in 0..4 {
+                let (pair, st) = &lay.a_env[s][j];
+                for (k, slot) in pair.iter().enumerate() {
+                    if let Some(x) = slot {
+                        set(a, *x, lin.d_env[s][j][k]);
+                    }
+                }
+                set(a, *st, -1.0);
+                b[lay.r_env + 4 * s + j] = -lin.env[s][j];
+            }
+            set(a, lay.a_tnn[s], -1.0);
+            b[lay.r_tnn + s] = 0.0;
+        }
+    }
+
+    /// Solves the QP in the workspace, building the Clarabel solver on first use.
+    fn solve_qp(&self, ws: &mut Workspace) -> Option<(Vec<f64>, Vec<f64>)> {
+        let lay = &ws.layout;
+        if ws.solver.is_none() {
+            let mut p = lay.p_csc.clone();
+            p.nzval.copy_from_slice(&ws.p_nz);
+            let mut a = lay.a_csc.clone();
+            a.nzval.copy_from_slice(&ws.a_nz);
+            let cones = [SupportedConeT::ZeroConeT(1), SupportedConeT::NonnegativeConeT(lay.rows - 1)];
+            let solver = DefaultSolver::new(&p, &ws.q, &a, &ws.b, &cones, qp_settings(self.settings.qp_max_iter)).ok()?;
+            ws.solver = Some(solver);
+        } else {
+            let solver = ws.solver.as_mut()?;
+            solver.update_P(&ws.p_nz).ok()?;
+            solver.update_A(&ws.a_nz).ok()?;
+            solver.update_b(&ws.b).ok()?;
+        }
+        let solver = ws.solver.as_mut()?;
+        solver.solve();
+        match solver.solution.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                Some((solver.solution.x.clone(), solver.solution.z.clone()))
+            }
+            _ => None,
+        }
+    }
+
+    fn workspace_for(&mut self, n: usize, k_pen: usize) -> Workspace {
+        match self.workspace.take() {
+            Some(ws) if ws.layout.n == n && ws.layout.k_pen == k_pen => ws,
+            _ => {
+                let layout = Layout::new(n, k_pen);
+                let mut q = vec![0.0; layout.cols];
+                for s in 0..n {
+                    q[layout.nd + s] = 1.0;
+                    q[layout.nd + n + s] = self.settings.penalty_nu;
+                }
+                Workspace {
+                    a_nz: vec![0.0; layout.a_csc.nzval.len()],
+                    p_nz: vec![0.0; layout.p_csc.nzval.len()],
+                    b: vec![0.0; layout.rows],
+                    q,
+                    solver: None,
+                    layout,
+                }
+            }
+        }
+    }
+
+    /// Runs the SQP from `start` (which must satisfy the linear constraints; see
+    /// [`project`]).
+    pub fn solve(&mut self, problem: &Problem, start: &StartPoint, clock: &dyn Stopwatch) -> SqpResult {
+        let n = problem.n_steps;
+        let k_pen = if problem.request.penalty.is_active() {
+            problem.request.penalty.window_steps(problem.dt_s)
+        } else {
+            0
+        };
+        let mut ws = self.workspace_for(n, k_pen);
+        let mut v = start.profile.speeds_mps.clone();
+        let mut lin = self.linearize(problem, &v, k_pen);
+        let mut phi = self.merit(&lin);
+        let mut mult = start.multipliers.clone().filter(|m| m.branch.len() == n).unwrap_or_else(|| {
+            // Cold: λ = 1 on the active branch.
+            Multipliers {
+                branch: (0..n).map(|s| if lin.fwd[s] >= lin.reg[s] { [1.0, 0.0] } else { [0.0, 1.0] }).collect(),
+                envelope: vec![[0.0; 4]; n],
+            }
+        });
+        let mut radius = self.settings.tr_initial_mps;
+        let mut status = SqpStatus::MaxIterations;
+        let mut kkt = f64::INFINITY;
+        let mut iterations = 0;
+        let mut need_hessian = true;
+        while iterations < self.settings.max_iter {
+            if let Some(budget) = self.settings.time_budget {
+                if clock.elapsed() >= budget {
+                    status = SqpStatus::TimeBudget;
+                    break;
+                }
+            }
+            if need_hessian {
+                self.hessian(problem, &v, &lin, &mult, &mut ws);
+            }
+            self.fill(problem, &v, &lin, radius, &mut ws);
+            iterations += 1;
+            let Some((x, z)) = self.solve_qp(&mut ws) else {
+                if radius > 10.0 * self.settings.tr_min_mps {
+                    radius *= 0.25;
+                    need_hessian = false;
+                    continue;
+                }
+                status = SqpStatus::QpFailed;
+                break;
+            };
+            let lay = &ws.layout;
+            let d = &x[..lay.nd];
+            // Model value m(d) and predicted decrease.
+            let mut hd = vec![0.0; lay.nd];
+            for i in 0..lay.nd {
+                hd[i] += ws.p_nz[lay.p_pos[lay.p_diag[i]]] * d[i];
+            }
+            for i in 0..lay.nd.saturating_sub(1) {
+                let o = ws.p_nz[lay.p_pos[lay.p_off[i]]];
+                hd[i] += o * d[i + 1];
+                hd[i + 1] += o * d[i];
+            }
+            let quad: f64 = 0.5 * d.iter().zip(&hd).map(|(a, b)| a * b).sum::<f64>();
+            let lin_part: f64 = x[lay.nd..].iter().zip(&ws.q[lay.nd..]).map(|(a, b)| a * b).sum();
+            let model_val = quad + lin_part;
+            let pred = phi - model_val;
+            let dnorm = d.iter().fold(0.0f64, |a, &x| a.max(x.abs()));
+            // KKT residual at v with the QP's multipliers.
+            let stat = hd.iter().fold(0.0f64, |a, &x| a.max(x.abs()));
+            let mut compl = 0.0f64;
+            for s in 0..n {
+                let bat = lin.battery[s];
+                compl = compl
+                    .max(z[lay.r_fwd + s] * (bat - lin.fwd[s]))
+                    .max(z[lay.r_reg + s] * (bat - lin.reg[s]));
+                let viol = lin.env[s].iter().fold(0.0f64, |a, &x| a.max(x));
+                for j in 0..4 {
+                    compl = compl.max(z[lay.r_env + 4 * s + j] * (viol - lin.env[s][j]).min(1.0));
+                }
+            }
+            let env_viol = lin.env.iter().flatten().fold(0.0f64, |a, &x| a.max(x));
+            let tr_active = dnorm >= 0.999 * radius;
+            kkt = stat.max(compl).max(env_viol.max(0.0) * self.settings.penalty_nu);
+            let new_mult = Multipliers {
+                branch: (0..n).map(|s| [z[lay.r_fwd + s], z[lay.r_reg + s]]).collect(),
+                envelope: (0..n)
+                    .map(|s| {
+                        let r = lay.r_env + 4 * s;
+                        [z[r], z[r + 1], z[r + 2], z[r + 3]]
+                    })
+                    .collect(),
+            };
+            if !tr_active && kkt <= self.settings.tol_kkt {
+                mult = new_mult;
+                status = SqpStatus::Solved;
+                // Take the (tiny) final step if it does not increase the merit.
+                let mut trial = v.clone();
+                for i in 0..lay.nd {
+                    trial[i + 1] = (v[i + 1] + d[i]).clamp(0.0, problem.v_max_mps);
+                }
+                let tl = self.linearize(problem, &trial, k_pen);
+                if self.merit(&tl) <= phi {
+                    v = trial;
+                }
+                break;
+            }
+            if pred <= self.settings.tol_decrease * phi.abs().max(1.0) {
+                mult = new_mult;
+                status = if kkt <= 10.0 * self.settings.tol_kkt { SqpStatus::Solved } else { SqpStatus::Stalled };
+                break;
+            }
+            let mut trial = v.clone();
+            for i in 0..lay.nd {
+                trial[i + 1] = (v[i + 1] + d[i]).clamp(0.0, problem.v_max_mps);
+            }
+            let trial_lin = self.linearize(problem, &trial, k_pen);
+            let trial_phi = self.merit(&trial_lin);
+            let ared = phi - trial_phi;
+            let rho = ared / pred;
+            if std::env::var("SQP_TRACE").is_ok() { eprintln!("it {iterations} phi {phi:.6} pred {pred:.3e} ared {ared:.3e} rho {rho:.3} |d| {dnorm:.3e} R {radius:.3e} kkt {kkt:.2e} stat {stat:.2e} compl {compl:.2e}"); }
+            if rho >= 1e-4 {
+                v = trial;
+                lin = trial_lin;
+                phi = trial_phi;
+                mult = new_mult;
+                need_hessian = true;
+                if rho > 0.75 && tr_active {
+                    radius = (radius * 2.0).min(problem.v_max_mps);
+                } else if rho < 0.25 {
+                    radius = (0.5 * dnorm).max(self.settings.tr_min_mps);
+                }
+            } else {
+                radius = 0.25 * dnorm;
+                need_hessian = false;
+                if radius < self.settings.tr_min_mps {
+                    status = SqpStatus::Stalled;
+                    break;
+                }
+            }
+        }
+        let profile = SpeedProfile::new(problem.dt_s, v);
+        let energy = problem.energy_model().evaluate(&profile);
+        self.workspace = Some(ws);
+        SqpResult { profile, energy, iterations, kkt_residual: kkt, status, solve_time: clock.elapsed(), multipliers: mult }
+    }
+}
+
+/// Projects a guess onto the linear constraints (distance, speed and acceleration
+/// bounds, `v_0` and `v_N = 0` fixed) in the least-squares sense, by one Clarabel QP.
+/// Returns `None` if the QP fails (the constraints are then inconsistent).
+pub fn project(problem: &Problem, guess: &SpeedProfile) -> Option<SpeedProfile> {
+    let n = problem.n_steps;
+    let target = guess.resample(n);
+    let nd = n - 1;
+    let g = &target.speeds_mps;
+    let mut a = Pattern::default();
+    let mut b = Vec::new();
+    let mut row = 0;
+    let dist_slots: Vec<usize> = (0..nd).map(|i| a.add(0, i)).collect();
+    // Σ v_i·Δt over interior nodes + ½(v_0 + v_N)Δt = X.
+    b.push(problem.distance_m() / problem.dt_s - 0.5 * problem.v0_mps());
+    row += 1;
+    let mut vals: Vec<(usize, f64)> = dist_slots.iter().map(|&s| (s, 1.0)).collect();
+    for i in 0..nd {
+        vals.push((a.add(row, i), 1.0));
+        b.push(problem.v_max_mps);
+        row += 1;
+        vals.push((a.add(row, i), -1.0));
+        b.push(0.0);
+        row += 1;
+    }
+    let (lo, hi) = problem.step_bounds();
+    let v0 = problem.v0_mps();
+    for s in 0..n {
+        // v_{s+1} − v_s ≤ hi and −(v_{s+1} − v_s) ≤ −lo, with fixed ends moved to b.
+        let mut fixed = 0.0;
+        let mut row_entries = Vec::new();
+        if s >= 1 {
+            row_entries.push((s - 1, -1.0));
+        } else {
+            fixed -= v0;
+        }
+        if s + 1 < n {
+            row_entries.push((s, 1.0));
+        }
+        for (sign, bound) in [(1.0, hi), (-1.0, -lo)] {
+            for &(c, coef) in &row_entries {
+                vals.push((a.add(row, c), sign * coef));
+            }
+            b.push(bound - sign * fixed);
+            row += 1;
+        }
+    }
+    let (mut acsc, pos) = a.finalize(row, nd);
+    for (slot, val) in vals {
+        acsc.nzval[pos[slot]] = val;
+    }
+    let mut p = Pattern::default();
+    let diag: Vec<usize> = (0..nd).map(|i| p.add(i, i)).collect();
+    let (mut pcsc, ppos) = p.finalize(nd, nd);
+    for &d in &diag {
+        pcsc.nzval[ppos[d]] = 1.0;
+    }
+    let q: Vec<f64> = (0..nd).map(|i| -g[i + 1]).collect();
+    let cones = [SupportedConeT::ZeroConeT(1), SupportedConeT::NonnegativeConeT(row - 1)];
+    let mut solver = DefaultSolver::new(&pcsc, &q, &acsc, &b, &cones, qp_settings(100)).ok()?;
+    solver.solve();
+    if !matches!(solver.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+        return None;
+    }
+    let mut speeds = Vec::with_capacity(n + 1);
+    speeds.push(v0);
+    speeds.extend(solver.solution.x.iter().map(|&x| x.clamp(0.0, problem.v_max_mps)));
+    speeds.push(0.0);
+    // Restore the distance exactly after clamping (scale interior speeds).
+    let mut prof = SpeedProfile::new(problem.dt_s, speeds);
+    let err = problem.distance_m() - prof.distance_m();
+    if err.abs() > 0.0 {
+        let interior: f64 = prof.speeds_mps[1..n].iter().sum::<f64>() * problem.dt_s;
+        if interior > 0.0 {
+            let f = 1.0 + err / interior;
+            for x in &mut prof.speeds_mps[1..n] {
+                *x *= f;
+            }
+        }
+    }
+    Some(prof)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn clip_keeps_psd_blocks_and_clips_indefinite_ones() {
+        assert_eq!(clip_psd(2.0, 0.5, 1.0), (2.0, 0.5, 1.0));
+        let (a, b, c) = clip_psd(1.0, 0.0, -3.0);
+        assert!((a - 1.0).abs() < 1e-12 && b.abs() < 1e-12 && c.abs() < 1e-12);
+        let (a, b, c) = clip_psd(1.0, 2.0, 1.0); // eigen 3 and −1
+        assert!(a * c - b * b > -1e-9 && a >= 0.0 && c >= 0.0);
+        assert!((a + c - 3.0).abs() < 1e-9);
+    }
+}
