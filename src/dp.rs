@@ -129,11 +129,24 @@ pub fn solve(problem: &Problem, settings: &DpSettings) -> Option<DpSolution> {
                     continue;
                 }
                 let vf = &next[j * n_x..(j + 1) * n_x];
-                for jx in 0..n_x {
-                    let val = cost + interp(vf, jx as f64 * dx + dist);
-                    let slot = &mut cur[i * n_x + jx];
-                    if val < *slot {
-                        *slot = val;
+                // x_jx + dist falls between nodes jx + o and jx + o + 1 at fraction f.
+                let u = dist / dx;
+                let o = u.floor() as usize;
+                let f = u - o as f64;
+                let row = &mut cur[i * n_x..(i + 1) * n_x];
+                let end = n_x.saturating_sub(o + 1);
+                for jx in 0..end {
+                    let val = cost + vf[jx + o] * (1.0 - f) + vf[jx + o + 1] * f;
+                    if val < row[jx] {
+                        row[jx] = val;
+                    }
+                }
+                // Landing exactly on the last node (f ≈ 0) is allowed too.
+                if o < n_x && f < 1e-9 {
+                    let jx = n_x - 1 - o;
+                    let val = cost + vf[n_x - 1];
+                    if val < row[jx] {
+                        row[jx] = val;
                     }
                 }
             }

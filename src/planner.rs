@@ -2,7 +2,10 @@
 //! warm-start entry point for receding-horizon re-planning.
 
 use crate::dp::{self, DpSettings};
-use crate::problem::Problem;
+use crate::problem::{Grid, Problem};
+
+/// Grid of the first polish on fine problems.
+pub const COARSE_STEPS: usize = 60;
 use crate::profile::SpeedProfile;
 use crate::sqp::{self, Multipliers, NoClock, Sqp, SqpResult, SqpSettings, StartPoint, Stopwatch};
 
@@ -71,6 +74,19 @@ impl Planner {
             Some(sol) => (sol.profile, Start::Dp),
             None => (feasible_seed(problem), Start::Fallback),
         };
+        // On fine grids, polish on a coarse grid first: each QP costs about linearly in N,
+        // and the coarse optimum is already in the right basin.
+        if problem.n_steps > 2 * COARSE_STEPS {
+            let mut coarse_req = problem.request.clone();
+            coarse_req.grid = Grid::Steps(COARSE_STEPS);
+            if let Ok(coarse) = Problem::new(problem.vehicle.clone(), problem.powertrain.clone(), coarse_req) {
+                let mut coarse_planner = Planner::new(self.sqp.settings.clone());
+                let pre = coarse_planner.polish_with_clock(&coarse, &seed, None, start, clock);
+                let mut plan = self.polish_with_clock(problem, &pre.result.profile, None, start, clock);
+                plan.result.iterations += pre.result.iterations;
+                return plan;
+            }
+        }
         self.polish_with_clock(problem, &seed, None, start, clock)
     }
 

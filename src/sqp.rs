@@ -257,7 +257,7 @@ struct Layout {
     /// Forward-branch row of step n: (node index, slot) pairs, then the s slot.
     a_fwd: Vec<(Vec<(usize, usize)>, usize)>,
     a_reg: Vec<([Option<usize>; 2], usize)>,
-    a_env: Vec<[([Option<usize>; 2], usize); 4]>,
+    a_env: Vec<([Option<usize>; 2], usize)>,
     a_tnn: Vec<usize>,
     a_pos: Vec<usize>,
     a_csc: CscMatrix<f64>,
@@ -320,16 +320,12 @@ impl Layout {
             a_reg.push((pair, sr));
         }
         let r_env = row;
-        row += 4 * n;
+        row += n;
         let mut a_env = Vec::with_capacity(n);
         for s in 0..n {
-            let mut e = [([None, None], 0usize); 4];
-            for (j, slot) in e.iter_mut().enumerate() {
-                let r = r_env + 4 * s + j;
-                let pair = [col_d(s).map(|c| a.add(r, c)), col_d(s + 1).map(|c| a.add(r, c))];
-                *slot = (pair, a.add(r, col_t(s)));
-            }
-            a_env.push(e);
+            let r = r_env + s;
+            let pair = [col_d(s).map(|c| a.add(r, c)), col_d(s + 1).map(|c| a.add(r, c))];
+            a_env.push((pair, a.add(r, col_t(s))));
         }
         let r_tnn = row;
         let a_tnn: Vec<usize> = (0..n).map(|s| a.add(r_tnn + s, col_t(s))).collect();
@@ -391,8 +387,10 @@ struct Linearization {
     d_fwd: Vec<Vec<f64>>,
     reg: Vec<f64>,
     d_reg: Vec<[f64; 2]>,
-    env: Vec<[f64; 4]>,
-    d_env: Vec<[[f64; 2]; 4]>,
+    /// The most binding envelope function of each step, its index j and gradient.
+    env: Vec<f64>,
+    env_which: Vec<usize>,
+    d_env: Vec<[f64; 2]>,
     /// Penalty factor (1 + p w_n) per step.
     factor: Vec<f64>,
 }
@@ -411,14 +409,17 @@ impl std::fmt::Debug for Sqp {
 }
 
 fn qp_settings(max_iter: u32) -> DefaultSettings<f64> {
+    // Iterative refinement roughly doubles the cost of each IPM iteration and buys
+    // nothing at the accuracy the SQP needs (measured: 15 → 8 ms per QP at N = 300).
     DefaultSettingsBuilder::default()
         .verbose(false)
         .presolve_enable(false)
         .input_sparse_dropzeros(false)
+        .iterative_refinement_enable(false)
         .max_iter(max_iter)
-        .tol_gap_abs(1e-9)
-        .tol_gap_rel(1e-9)
-        .tol_feas(1e-9)
+        .tol_gap_abs(1e-8)
+        .tol_gap_rel(1e-8)
+        .tol_feas(1e-8)
         .build()
         .expect("static Clarabel settings are valid")
 }
@@ -462,7 +463,7 @@ impl StepFns<'_> {
 /// (Practical Optimization, 1981, §4.4.2.2), restricted to a tridiagonal matrix: the
 /// factor `L·D·Lᵀ` is again tridiagonal, equals the input where it was sufficiently
 /// positive definite, and has `|L_{i+1,i}|·√D_i ≤ β` elsewhere.
-pub(crate) fn modified_ldl(d: &mut [f64], e: &mut [f64], floor: f64) {
+pub(crate) fn modified_ldl(d: &mut [f64], e: &mut [f64], floor: f64, kappa: f64) {
     let n = d.len();
     if n == 0 {
         return;
@@ -478,7 +479,8 @@ pub(crate) fn modified_ldl(d: &mut [f64], e: &mut [f64], floor: f64) {
     let mut c = d[0];
     for j in 0..n {
         let theta = if j + 1 < n { e[j].abs() } else { 0.0 };
-        dd[j] = c.abs().max(theta * theta / beta2).max(delta);
+        let c_mod = if c < 0.0 { -kappa * c } else { c };
+        dd[j] = c_mod.max(theta * theta / beta2).max(delta);
         if j + 1 < n {
             l[j] = e[j] / dd[j];
             c = d[j + 1] - l[j] * e[j];
@@ -491,31 +493,6 @@ pub(crate) fn modified_ldl(d: &mut [f64], e: &mut [f64], floor: f64) {
             e[j] = l[j] * dd[j];
         }
     }
-}
-
-/// Eigenvalue-clipped symmetric 2×2 block `[a b; b c]`.
-fn clip_psd(a: f64, b: f64, c: f64) -> (f64, f64, f64) {
-    let tr = 0.5 * (a + c);
-    let det_part = (0.25 * (a - c) * (a - c) + b * b).sqrt();
-    let l1 = tr + det_part;
-    let l2 = tr - det_part;
-    if l2 >= 0.0 {
-        return (a, b, c);
-    }
-    if l1 <= 0.0 {
-        return (0.0, 0.0, 0.0);
-    }
-    // Keep only the positive eigenpair: l1·u·uᵀ.
-    let (ux, uy) = if b.abs() > 1e-300 {
-        let (x, y) = (b, l1 - a);
-        let nrm = (x * x + y * y).sqrt();
-        (x / nrm, y / nrm)
-    } else if a >= c {
-        (1.0, 0.0)
-    } else {
-        (0.0, 1.0)
-    };
-    (l1 * ux * ux, l1 * ux * uy, l1 * uy * uy)
 }
 
 impl Sqp {
@@ -543,6 +520,7 @@ impl Sqp {
             reg: Vec::with_capacity(n),
             d_reg: Vec::with_capacity(n),
             env: Vec::with_capacity(n),
+            env_which: Vec::with_capacity(n),
             d_env: Vec::with_capacity(n),
             factor: Vec::with_capacity(n),
         };
@@ -592,8 +570,10 @@ impl Sqp {
             lin.d_fwd.push(grad.into_iter().map(|x| x * s).collect());
             lin.reg.push(g * s);
             lin.d_reg.push([dg[0] * s, dg[1] * s]);
-            lin.env.push(e);
-            lin.d_env.push(de);
+            let j = (0..4).fold(0, |b, j| if e[j] > e[b] { j } else { b });
+            lin.env.push(e[j]);
+            lin.env_which.push(j);
+            lin.d_env.push(de[j]);
             lin.factor.push(factor);
         }
         lin
@@ -602,12 +582,12 @@ impl Sqp {
     /// Merit `φ(v)` in kJ: battery energy plus ν·envelope violation.
     fn merit(&self, lin: &Linearization) -> f64 {
         let e: f64 = lin.battery.iter().sum();
-        let viol: f64 = lin.env.iter().map(|c| c.iter().fold(0.0f64, |a, &x| a.max(x))).sum();
+        let viol: f64 = lin.env.iter().map(|&c| c.max(0.0)).sum();
         e + self.settings.penalty_nu * viol
     }
 
     /// Hessian of the Lagrangian, written into the workspace's P values.
-    fn hessian(&self, problem: &Problem, v: &[f64], lin: &Linearization, mult: &Multipliers, ws: &mut Workspace) {
+    fn hessian(&self, problem: &Problem, v: &[f64], lin: &Linearization, mult: &Multipliers, kappa: f64, ws: &mut Workspace) {
         let n = problem.n_steps;
         let dt = problem.dt_s;
         let fns = StepFns { model: problem.energy_model(), dt };
@@ -653,7 +633,7 @@ impl Sqp {
                 off[i] += b;
             }
         }
-        modified_ldl(&mut diag, &mut off, self.settings.hessian_floor);
+        modified_ldl(&mut diag, &mut off, self.settings.hessian_floor, kappa);
         for (i, &d) in diag.iter().enumerate() {
             ws.p_nz[lay.p_pos[lay.p_diag[i]]] = d;
         }
@@ -716,16 +696,14 @@ impl Sqp {
             }
             set(a, *sr, -1.0);
             b[lay.r_reg + s] = -lin.reg[s];
-            for j in 0..4 {
-                let (pair, st) = &lay.a_env[s][j];
-                for (k, slot) in pair.iter().enumerate() {
-                    if let Some(x) = slot {
-                        set(a, *x, lin.d_env[s][j][k]);
-                    }
+            let (pair, st) = &lay.a_env[s];
+            for (k, slot) in pair.iter().enumerate() {
+                if let Some(x) = slot {
+                    set(a, *x, lin.d_env[s][k]);
                 }
-                set(a, *st, -1.0);
-                b[lay.r_env + 4 * s + j] = -lin.env[s][j];
             }
+            set(a, *st, -1.0);
+            b[lay.r_env + s] = -lin.env[s];
             set(a, lay.a_tnn[s], -1.0);
             b[lay.r_tnn + s] = 0.0;
         }
@@ -750,6 +728,7 @@ impl Sqp {
         }
         let solver = ws.solver.as_mut()?;
         solver.solve();
+        if std::env::var("SQP_TRACE").is_ok() { eprintln!("  qp iters {} time {:.2}ms status {:?}", solver.solution.iterations, solver.solution.solve_time*1e3, solver.solution.status); }
         match solver.solution.status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => {
                 Some((solver.solution.x.clone(), solver.solution.z.clone()))
@@ -805,6 +784,9 @@ impl Sqp {
         let mut kkt = f64::INFINITY;
         let mut iterations = 0;
         let mut need_hessian = true;
+        // Weight of the negative-curvature correction (see `modified_ldl`), adapted to the
+        // ratio of actual to predicted decrease.
+        let mut kappa = 1.0f64;
         while iterations < self.settings.max_iter {
             if let Some(budget) = self.settings.time_budget {
                 if clock.elapsed() >= budget {
@@ -813,7 +795,7 @@ impl Sqp {
                 }
             }
             if need_hessian {
-                self.hessian(problem, &v, &lin, &mult, &mut ws);
+                self.hessian(problem, &v, &lin, &mult, kappa, &mut ws);
             }
             self.fill(problem, &v, &lin, radius, &mut ws);
             iterations += 1;
@@ -851,20 +833,19 @@ impl Sqp {
                 compl = compl
                     .max(z[lay.r_fwd + s] * (bat - lin.fwd[s]))
                     .max(z[lay.r_reg + s] * (bat - lin.reg[s]));
-                let viol = lin.env[s].iter().fold(0.0f64, |a, &x| a.max(x));
-                for j in 0..4 {
-                    compl = compl.max(z[lay.r_env + 4 * s + j] * (viol - lin.env[s][j]).min(1.0));
-                }
+                let viol = lin.env[s].max(0.0);
+                compl = compl.max(z[lay.r_env + s] * (viol - lin.env[s]).min(1.0));
             }
-            let env_viol = lin.env.iter().flatten().fold(0.0f64, |a, &x| a.max(x));
+            let env_viol = lin.env.iter().fold(0.0f64, |a, &x| a.max(x));
             let tr_active = dnorm >= 0.999 * radius;
             kkt = stat.max(compl).max(env_viol.max(0.0) * self.settings.penalty_nu);
             let new_mult = Multipliers {
                 branch: (0..n).map(|s| [z[lay.r_fwd + s], z[lay.r_reg + s]]).collect(),
                 envelope: (0..n)
                     .map(|s| {
-                        let r = lay.r_env + 4 * s;
-                        [z[r], z[r + 1], z[r + 2], z[r + 3]]
+                        let mut m = [0.0; 4];
+                        m[lin.env_which[s]] = z[lay.r_env + s];
+                        m
                     })
                     .collect(),
             };
@@ -902,6 +883,11 @@ impl Sqp {
                 phi = trial_phi;
                 mult = new_mult;
                 need_hessian = true;
+                if rho > 1.5 && !tr_active {
+                    kappa = (kappa * 0.5).max(0.05);
+                } else if rho < 0.5 {
+                    kappa = (kappa * 2.0).min(1.0);
+                }
                 if rho > 0.75 && tr_active {
                     radius = (radius * 2.0).min(problem.v_max_mps);
                 } else if rho < 0.25 {
@@ -909,7 +895,12 @@ impl Sqp {
                 }
             } else {
                 radius = 0.25 * dnorm;
-                need_hessian = false;
+                if kappa < 1.0 {
+                    kappa = 1.0;
+                    need_hessian = true;
+                } else {
+                    need_hessian = false;
+                }
                 if radius < self.settings.tr_min_mps {
                     status = SqpStatus::Stalled;
                     break;
@@ -1010,12 +1001,18 @@ mod tests {
     use super::*;
 
     #[test]
-    fn clip_keeps_psd_blocks_and_clips_indefinite_ones() {
-        assert_eq!(clip_psd(2.0, 0.5, 1.0), (2.0, 0.5, 1.0));
-        let (a, b, c) = clip_psd(1.0, 0.0, -3.0);
-        assert!((a - 1.0).abs() < 1e-12 && b.abs() < 1e-12 && c.abs() < 1e-12);
-        let (a, b, c) = clip_psd(1.0, 2.0, 1.0); // eigen 3 and −1
-        assert!(a * c - b * b > -1e-9 && a >= 0.0 && c >= 0.0);
-        assert!((a + c - 3.0).abs() < 1e-9);
+    fn modified_ldl_keeps_pd_matrices_and_fixes_indefinite_ones() {
+        // Positive definite: unchanged.
+        let (mut d, mut e) = (vec![4.0, 4.0, 4.0], vec![1.0, 1.0]);
+        modified_ldl(&mut d, &mut e, 1e-9, 1.0);
+        assert!(d.iter().zip([4.0, 4.0, 4.0]).all(|(a, b)| (a - b).abs() < 1e-12));
+        assert!(e.iter().all(|x| (x - 1.0).abs() < 1e-12));
+        // Indefinite: the result is positive definite (all leading minors > 0).
+        let (mut d, mut e) = (vec![1.0, -3.0, 2.0], vec![2.0, 0.5]);
+        modified_ldl(&mut d, &mut e, 1e-9, 1.0);
+        let m1 = d[0];
+        let m2 = d[0] * d[1] - e[0] * e[0];
+        let m3 = d[2] * m2 - e[1] * e[1] * m1;
+        assert!(m1 > 0.0 && m2 > 0.0 && m3 > 0.0, "{d:?} {e:?}");
     }
 }
