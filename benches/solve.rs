@@ -1,1 +1,76 @@
-fn main(){}
+//! Cold and warm solves at N = 100 and N = 300 on every map (vehicle type 1, 350 m at
+//! 7 m/s). Cold: the full planner (DP seeds + SQP). Warm: re-planning after a 0.1 s
+//! shift from the previous plan.
+//!
+//! Run: `cargo bench --bench solve` (criterion; medians in target/criterion).
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use speed_advisor::map::Powertrain;
+use speed_advisor::planner::Planner;
+use speed_advisor::problem::{Grid, Problem, Request};
+use speed_advisor::sqp::NoClock;
+use speed_advisor::Vehicle;
+use std::hint::black_box;
+use std::time::Duration;
+
+const MAPS: &[&str] = &[
+    "type1",
+    "type2",
+    "type3",
+    "type4",
+    "type5",
+    "constant",
+    "loss-leaf",
+];
+
+fn problem(map: &str, n: usize) -> Problem {
+    let car = Vehicle::load("type1").unwrap();
+    let pt = Powertrain::load(map, &car.motor).unwrap();
+    Problem::new(car, pt, Request::stop_to_stop(350.0, 7.0).with_steps(n)).unwrap()
+}
+
+/// The problem 0.1 s later, with the vehicle having followed `plan`.
+fn shifted(p: &Problem, plan: &speed_advisor::SpeedProfile) -> Problem {
+    let shift = 0.1;
+    let fine = plan.resample(p.n_steps * 20);
+    let mut req = p.request.clone();
+    req.distance_m -= fine.cumulative_distance_m()[2];
+    req.duration_s -= shift;
+    req.v0_mps = plan.speed_at(shift);
+    req.grid = Grid::Steps(p.n_steps);
+    Problem::new(p.vehicle.clone(), p.powertrain.clone(), req).unwrap()
+}
+
+fn bench(c: &mut Criterion) {
+    for n in [100usize, 300] {
+        let mut group = c.benchmark_group(format!("N={n}"));
+        group
+            .sample_size(10)
+            .warm_up_time(Duration::from_millis(500))
+            .measurement_time(Duration::from_secs(3));
+        for map in MAPS {
+            let p = problem(map, n);
+            group.bench_with_input(BenchmarkId::new("cold", map), &p, |b, p| {
+                b.iter(|| black_box(Planner::default().plan(p).result.energy.total_j))
+            });
+            let mut planner = Planner::default();
+            let prev = planner.plan(&p).result;
+            let p2 = shifted(&p, &prev.profile);
+            group.bench_with_input(BenchmarkId::new("warm", map), &p2, |b, p2| {
+                b.iter(|| {
+                    black_box(
+                        planner
+                            .replan(p2, &prev, 0.1, &NoClock)
+                            .result
+                            .energy
+                            .total_j,
+                    )
+                })
+            });
+        }
+        group.finish();
+    }
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -34,13 +34,24 @@ pub struct DpSettings {
 impl DpSettings {
     /// The coarse grid used as the planner's global initializer.
     pub fn coarse(problem: &Problem) -> Self {
-        let stages = problem.n_steps.min(40 + (problem.duration_s() / 10.0) as usize).max(2);
-        Self { stages, speed_step_mps: 0.5, distance_nodes: 160 }
+        let stages = problem
+            .n_steps
+            .min(40 + (problem.duration_s() / 10.0) as usize)
+            .max(2);
+        Self {
+            stages,
+            speed_step_mps: 0.5,
+            distance_nodes: 160,
+        }
     }
 
     /// The fine grid used as the test oracle: one stage per problem step, Δv = 0.2 m/s.
     pub fn fine(problem: &Problem) -> Self {
-        Self { stages: problem.n_steps, speed_step_mps: 0.2, distance_nodes: 800 }
+        Self {
+            stages: problem.n_steps,
+            speed_step_mps: 0.2,
+            distance_nodes: 800,
+        }
     }
 }
 
@@ -68,7 +79,10 @@ pub fn solve(problem: &Problem, settings: &DpSettings) -> Option<DpSolution> {
     let speeds: Vec<f64> = (0..=n_v).map(|i| i as f64 * dv).collect();
     let n_x = settings.distance_nodes.max(2);
     let dx = x_total / (n_x - 1) as f64;
-    let model = EnergyModel { penalty: Default::default(), ..problem.energy_model() };
+    let model = EnergyModel {
+        penalty: Default::default(),
+        ..problem.energy_model()
+    };
     let veh = &problem.vehicle;
     let (a_max, d_max) = (veh.max_accel_mps2, veh.max_decel_mps2);
 
@@ -187,5 +201,9 @@ pub fn solve(problem: &Problem, settings: &DpSettings) -> Option<DpSolution> {
     }
     let profile = SpeedProfile::new(dt, path);
     let energy_j = model.evaluate(&profile).total_j;
-    Some(DpSolution { distance_error_m: profile.distance_m() - x_total, profile, energy_j })
+    Some(DpSolution {
+        distance_error_m: profile.distance_m() - x_total,
+        profile,
+        energy_j,
+    })
 }

@@ -69,14 +69,21 @@ pub struct TransientPenalty {
 
 impl Default for TransientPenalty {
     fn default() -> Self {
-        Self { fraction: 0.0, window_s: 1.0, torque_scale_nm: 5.0 }
+        Self {
+            fraction: 0.0,
+            window_s: 1.0,
+            torque_scale_nm: 5.0,
+        }
     }
 }
 
 impl TransientPenalty {
     /// A penalty of `fraction` with the default window and torque scale.
     pub fn with_fraction(fraction: f64) -> Self {
-        Self { fraction, ..Self::default() }
+        Self {
+            fraction,
+            ..Self::default()
+        }
     }
 
     /// Number of steps `K` the penalty lasts on a grid of step `dt_s`.
@@ -266,7 +273,12 @@ impl<'a> EnergyModel<'a> {
                     de[0] + dt * (l.d_omega * kin.d_omega[0] + l.d_torque * kin.d_torque[0]),
                     de[1] + dt * (l.d_omega * kin.d_omega[1] + l.d_torque * kin.d_torque[1]),
                 ];
-                Branches { fwd: b, d_fwd: db, reg: b, d_reg: db }
+                Branches {
+                    fwd: b,
+                    d_fwd: db,
+                    reg: b,
+                    d_reg: db,
+                }
             }
         }
     }
@@ -448,7 +460,10 @@ mod tests {
         let model = EnergyModel::new(&car, &pt);
         let e = model.evaluate(&SpeedProfile::new(0.5, vec![0.0; 11]));
         assert_eq!(e.total_j, 0.0);
-        assert!(e.steps.iter().all(|s| s.torque_nm == 0.0 && s.omega_rad_s == 0.0));
+        assert!(e
+            .steps
+            .iter()
+            .all(|s| s.torque_nm == 0.0 && s.omega_rad_s == 0.0));
     }
 
     #[test]

@@ -4,8 +4,20 @@
 use crate::dp::{self, DpSettings};
 use crate::problem::{Grid, Problem};
 
-/// Grid of the first polish on fine problems.
-pub const COARSE_STEPS: usize = 60;
+/// DP grids of the cold start's seeds: (stages, speed step m/s, distance nodes).
+pub const SEED_GRIDS: [(usize, f64, usize); 4] = [
+    (50, 0.2, 200),
+    (25, 0.3, 400),
+    (40, 0.5, 160),
+    (25, 0.2, 100),
+];
+
+/// Steps of the coarse grid on which the seeds are polished: Δt about 1.5 s, at least 60.
+fn coarse_steps(problem: &Problem) -> usize {
+    ((problem.duration_s() / 1.5).round() as usize)
+        .max(60)
+        .min(problem.n_steps)
+}
 use crate::profile::SpeedProfile;
 use crate::sqp::{self, Multipliers, NoClock, Sqp, SqpResult, SqpSettings, StartPoint, Stopwatch};
 
@@ -47,15 +59,26 @@ pub fn feasible_seed(problem: &Problem) -> SpeedProfile {
     let (fast, _) = problem.fastest_profile(problem.n_steps, problem.dt_s);
     let slow = problem.slowest_profile(problem.n_steps, problem.dt_s);
     let (df, ds) = (fast.distance_m(), slow.distance_m());
-    let a = if df > ds { ((problem.distance_m() - ds) / (df - ds)).clamp(0.0, 1.0) } else { 1.0 };
-    let speeds = fast.speeds_mps.iter().zip(&slow.speeds_mps).map(|(f, s)| a * f + (1.0 - a) * s).collect();
+    let a = if df > ds {
+        ((problem.distance_m() - ds) / (df - ds)).clamp(0.0, 1.0)
+    } else {
+        1.0
+    };
+    let speeds = fast
+        .speeds_mps
+        .iter()
+        .zip(&slow.speeds_mps)
+        .map(|(f, s)| a * f + (1.0 - a) * s)
+        .collect();
     SpeedProfile::new(problem.dt_s, speeds)
 }
 
 impl Planner {
     /// A planner with the given SQP settings.
     pub fn new(settings: SqpSettings) -> Self {
-        Self { sqp: Sqp::new(settings) }
+        Self {
+            sqp: Sqp::new(settings),
+        }
     }
 
     /// The SQP settings (mutable, e.g. to change the time budget).
@@ -63,31 +86,80 @@ impl Planner {
         &mut self.sqp.settings
     }
 
-    /// Cold start: coarse DP → resample → project → SQP.
+    /// Cold start: several coarse DPs → each polished by the SQP on a coarse grid → the
+    /// best one polished on the problem's grid.
     pub fn plan(&mut self, problem: &Problem) -> Plan {
         self.plan_with_clock(problem, &NoClock)
     }
 
     /// [`Planner::plan`] with an injected stopwatch (for solve times and budgets).
+    ///
+    /// The problem is strongly multimodal on realistic maps (pulse-and-glide optima whose
+    /// number and place of pulses are combinatorial), and which DP grid seeds the best
+    /// basin varies from case to case; so the planner polishes one seed per grid of
+    /// [`SEED_GRIDS`] and keeps the best.
     pub fn plan_with_clock(&mut self, problem: &Problem, clock: &dyn Stopwatch) -> Plan {
-        let (seed, start) = match dp::solve(problem, &DpSettings::coarse(problem)) {
-            Some(sol) => (sol.profile, Start::Dp),
-            None => (feasible_seed(problem), Start::Fallback),
+        let coarse_n = coarse_steps(problem);
+        let coarse = if coarse_n < problem.n_steps {
+            let mut req = problem.request.clone();
+            req.grid = Grid::Steps(coarse_n);
+            Problem::new(problem.vehicle.clone(), problem.powertrain.clone(), req).ok()
+        } else {
+            None
         };
-        // On fine grids, polish on a coarse grid first: each QP costs about linearly in N,
-        // and the coarse optimum is already in the right basin.
-        if problem.n_steps > 2 * COARSE_STEPS {
-            let mut coarse_req = problem.request.clone();
-            coarse_req.grid = Grid::Steps(COARSE_STEPS);
-            if let Ok(coarse) = Problem::new(problem.vehicle.clone(), problem.powertrain.clone(), coarse_req) {
-                let mut coarse_planner = Planner::new(self.sqp.settings.clone());
-                let pre = coarse_planner.polish_with_clock(&coarse, &seed, None, start, clock);
-                let mut plan = self.polish_with_clock(problem, &pre.result.profile, None, start, clock);
-                plan.result.iterations += pre.result.iterations;
-                return plan;
+        let stage_problem = coarse.as_ref().unwrap_or(problem);
+        let mut best: Option<Plan> = None;
+        let mut iterations = 0;
+        let mut coarse_planner = Planner::new(self.sqp.settings.clone());
+        for grid in SEED_GRIDS {
+            let settings = DpSettings {
+                stages: grid.0.min(stage_problem.n_steps),
+                speed_step_mps: grid.1,
+                distance_nodes: grid.2,
+            };
+            let Some(sol) = dp::solve(stage_problem, &settings) else {
+                continue;
+            };
+            let planner = if coarse.is_some() {
+                &mut coarse_planner
+            } else {
+                &mut *self
+            };
+            let plan =
+                planner.polish_with_clock(stage_problem, &sol.profile, None, Start::Dp, clock);
+            iterations += plan.result.iterations;
+            if best
+                .as_ref()
+                .is_none_or(|b| plan.result.energy.total_j < b.result.energy.total_j)
+            {
+                best = Some(plan);
             }
         }
-        self.polish_with_clock(problem, &seed, None, start, clock)
+        let best = match best {
+            Some(b) => b,
+            None => {
+                let plan = self.polish_with_clock(
+                    problem,
+                    &feasible_seed(problem),
+                    None,
+                    Start::Fallback,
+                    clock,
+                );
+                iterations += plan.result.iterations;
+                plan
+            }
+        };
+        let mut plan = if coarse.is_some() && best.start != Start::Fallback {
+            let fine =
+                self.polish_with_clock(problem, &best.result.profile, None, Start::Dp, clock);
+            iterations += fine.result.iterations;
+            fine
+        } else {
+            best
+        };
+        plan.result.iterations = iterations;
+        plan.result.solve_time = clock.elapsed();
+        plan
     }
 
     /// Polishes any guess (resampled to the problem's grid and projected) with the SQP.
@@ -97,15 +169,25 @@ impl Planner {
 
     /// Warm start from a previous plan shifted by `shift_s` seconds: its profile from
     /// `t = shift_s` on, resampled to the new problem's grid, with its multipliers.
-    pub fn replan(&mut self, problem: &Problem, previous: &SqpResult, shift_s: f64, clock: &dyn Stopwatch) -> Plan {
+    pub fn replan(
+        &mut self,
+        problem: &Problem,
+        previous: &SqpResult,
+        shift_s: f64,
+        clock: &dyn Stopwatch,
+    ) -> Plan {
         let old = &previous.profile;
         let n = problem.n_steps;
         let dt = problem.dt_s;
-        let mut speeds: Vec<f64> = (0..=n).map(|k| old.speed_at(shift_s + k as f64 * dt)).collect();
+        let mut speeds: Vec<f64> = (0..=n)
+            .map(|k| old.speed_at(shift_s + k as f64 * dt))
+            .collect();
         speeds[0] = problem.v0_mps();
         speeds[n] = 0.0;
         let guess = SpeedProfile::new(dt, speeds);
-        let mult = previous.multipliers.shifted(shift_s / old.dt_s, old.dt_s, dt, n);
+        let mult = previous
+            .multipliers
+            .shifted(shift_s / old.dt_s, old.dt_s, dt, n);
         self.polish_with_clock(problem, &guess, Some(mult), Start::Warm, clock)
     }
 
@@ -120,7 +202,14 @@ impl Planner {
         let projected = sqp::project(problem, guess)
             .or_else(|| sqp::project(problem, &feasible_seed(problem)))
             .unwrap_or_else(|| feasible_seed(problem));
-        let result = self.sqp.solve(problem, &StartPoint { profile: projected, multipliers }, clock);
+        let result = self.sqp.solve(
+            problem,
+            &StartPoint {
+                profile: projected,
+                multipliers,
+            },
+            clock,
+        );
         Plan { result, start }
     }
 }

@@ -193,7 +193,11 @@ impl Problem {
     /// let err = Problem::new(car, pt, Request::stop_to_stop(350.0, 19.0)).unwrap_err();
     /// assert!(err.to_string().contains("largest feasible average speed"));
     /// ```
-    pub fn new(vehicle: Vehicle, powertrain: Powertrain, request: Request) -> Result<Self, ProblemError> {
+    pub fn new(
+        vehicle: Vehicle,
+        powertrain: Powertrain,
+        request: Request,
+    ) -> Result<Self, ProblemError> {
         let r = &request;
         let x = finite("distance_m", r.distance_m)?;
         let t = finite("duration_s", r.duration_s)?;
@@ -204,12 +208,22 @@ impl Problem {
         finite("penalty.window_s", r.penalty.window_s)?;
         finite("penalty.torque_scale_nm", r.penalty.torque_scale_nm)?;
         finite("initial_torque_nm", r.initial_torque_nm)?;
-        let bad = |field, value, reason| Err(ProblemError::OutOfRange { field, value, reason });
+        let bad = |field, value, reason| {
+            Err(ProblemError::OutOfRange {
+                field,
+                value,
+                reason,
+            })
+        };
         if x <= 0.0 {
             return bad("distance_m", x, "must be > 0");
         }
         if t <= 0.0 {
-            return bad("duration_s", t, "must be > 0 (the average speed must be > 0)");
+            return bad(
+                "duration_s",
+                t,
+                "must be > 0 (the average speed must be > 0)",
+            );
         }
         if v0 < 0.0 {
             return bad("v0_mps", v0, "must be >= 0");
@@ -221,13 +235,21 @@ impl Problem {
             return bad("grade_rad", r.grade_rad, "must be within ±0.3 rad");
         }
         if !(0.0..=5.0).contains(&r.penalty.fraction) {
-            return bad("penalty.fraction", r.penalty.fraction, "must be within [0, 5]");
+            return bad(
+                "penalty.fraction",
+                r.penalty.fraction,
+                "must be within [0, 5]",
+            );
         }
         if r.penalty.window_s <= 0.0 {
             return bad("penalty.window_s", r.penalty.window_s, "must be > 0");
         }
         if r.penalty.torque_scale_nm <= 0.0 {
-            return bad("penalty.torque_scale_nm", r.penalty.torque_scale_nm, "must be > 0");
+            return bad(
+                "penalty.torque_scale_nm",
+                r.penalty.torque_scale_nm,
+                "must be > 0",
+            );
         }
         let n = match r.grid {
             Grid::Step(dt) => {
@@ -252,7 +274,14 @@ impl Problem {
         if v0 > v_max + 1e-9 {
             return bad("v0_mps", v0, "exceeds the speed limit");
         }
-        let problem = Problem { vehicle, powertrain, request, n_steps: n, dt_s: t / n as f64, v_max_mps: v_max };
+        let problem = Problem {
+            vehicle,
+            powertrain,
+            request,
+            n_steps: n,
+            dt_s: t / n as f64,
+            v_max_mps: v_max,
+        };
         problem.check_reachable()?;
         Ok(problem)
     }
@@ -391,10 +420,18 @@ impl Problem {
             // Interpolate between the two step counts for a continuous estimate.
             let d_lo = self.fastest_profile(lo, dt).0.distance_m();
             let d_hi = self.fastest_profile(hi, dt).0.distance_m();
-            let frac = if d_hi > d_lo { (x - d_lo) / (d_hi - d_lo) } else { 1.0 };
+            let frac = if d_hi > d_lo {
+                (x - d_lo) / (d_hi - d_lo)
+            } else {
+                1.0
+            };
             let t_min = (lo as f64 + frac.clamp(0.0, 1.0)) * dt;
             return Err(ProblemError::TooFast {
-                limit: if at_vmax { BindingLimit::MaxSpeed } else { BindingLimit::Acceleration },
+                limit: if at_vmax {
+                    BindingLimit::MaxSpeed
+                } else {
+                    BindingLimit::Acceleration
+                },
                 distance_m: x,
                 requested_avg_speed_mps: x / self.duration_s(),
                 max_avg_speed_mps: x / t_min,
@@ -405,7 +442,10 @@ impl Problem {
 
     /// Per-step bounds `(lo, hi)` on `v_{n+1} − v_n` from the acceleration limits.
     pub fn step_bounds(&self) -> (f64, f64) {
-        (-self.vehicle.max_decel_mps2 * self.dt_s, self.vehicle.max_accel_mps2 * self.dt_s)
+        (
+            -self.vehicle.max_decel_mps2 * self.dt_s,
+            self.vehicle.max_accel_mps2 * self.dt_s,
+        )
     }
 
     /// Largest violation of any constraint by `profile` (m/s, m, or fraction of the
@@ -432,7 +472,10 @@ impl Problem {
         let veh = &self.vehicle;
         for w in v.windows(2) {
             let dv = w[1] - w[0];
-            rep.accel = rep.accel.max((dv - hi) / self.dt_s).max((lo - dv) / self.dt_s);
+            rep.accel = rep
+                .accel
+                .max((dv - hi) / self.dt_s)
+                .max((lo - dv) / self.dt_s);
             let kin = model.kinematics(w[0], w[1], self.dt_s);
             let m = &veh.motor;
             rep.envelope = rep
@@ -441,7 +484,9 @@ impl Problem {
                 .max(kin.torque * kin.omega / m.peak_power_w - 1.0)
                 .max(-kin.torque / m.regen_torque_nm - 1.0);
             if m.regen_power_w > 0.0 {
-                rep.envelope = rep.envelope.max(-kin.torque * kin.omega / m.regen_power_w - 1.0);
+                rep.envelope = rep
+                    .envelope
+                    .max(-kin.torque * kin.omega / m.regen_power_w - 1.0);
             }
         }
         rep
@@ -475,9 +520,16 @@ impl ConstraintReport {
         if self.shape || self.non_finite {
             return f64::INFINITY;
         }
-        [self.start, self.end, self.distance, self.speed, self.accel, self.envelope]
-            .into_iter()
-            .fold(0.0, f64::max)
+        [
+            self.start,
+            self.end,
+            self.distance,
+            self.speed,
+            self.accel,
+            self.envelope,
+        ]
+        .into_iter()
+        .fold(0.0, f64::max)
     }
 
     /// True when every violation is within `tol`.

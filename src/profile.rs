@@ -70,7 +70,9 @@ impl SpeedProfile {
     /// Resamples to `n_steps` steps over the same duration by linear interpolation.
     pub fn resample(&self, n_steps: usize) -> SpeedProfile {
         let dt = self.duration_s() / n_steps as f64;
-        let speeds = (0..=n_steps).map(|k| self.speed_at(k as f64 * dt)).collect();
+        let speeds = (0..=n_steps)
+            .map(|k| self.speed_at(k as f64 * dt))
+            .collect();
         SpeedProfile::new(dt, speeds)
     }
 }

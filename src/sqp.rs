@@ -84,6 +84,8 @@ pub struct SqpSettings {
     pub tol_decrease: f64,
     /// Initial trust-region radius, m/s.
     pub tr_initial_mps: f64,
+    /// Initial trust-region radius of a warm start, m/s.
+    pub tr_warm_mps: f64,
     /// Smallest trust-region radius before the run is declared stalled, m/s.
     pub tr_min_mps: f64,
     /// ℓ1 penalty on motor-envelope violation (kJ per unit of relative violation).
@@ -100,9 +102,10 @@ impl Default for SqpSettings {
     fn default() -> Self {
         Self {
             max_iter: 200,
-            tol_kkt: 1e-5,
-            tol_decrease: 1e-11,
+            tol_kkt: 1e-4,
+            tol_decrease: 1e-10,
             tr_initial_mps: 1.0,
+            tr_warm_mps: 0.05,
             tr_min_mps: 1e-9,
             penalty_nu: 1e3,
             hessian_floor: 1e-6,
@@ -165,7 +168,9 @@ impl Multipliers {
         };
         Multipliers {
             branch: (0..n).map(|k| self.branch[pick(k)]).collect(),
-            envelope: (0..n).map(|k| self.envelope.get(pick(k)).copied().unwrap_or_default()).collect(),
+            envelope: (0..n)
+                .map(|k| self.envelope.get(pick(k)).copied().unwrap_or_default())
+                .collect(),
         }
     }
 }
@@ -315,7 +320,10 @@ impl Layout {
                 .collect();
             let ss = a.add(r_fwd + s, col_s(s));
             a_fwd.push((nodes, ss));
-            let pair = [col_d(s).map(|c| a.add(r_reg + s, c)), col_d(s + 1).map(|c| a.add(r_reg + s, c))];
+            let pair = [
+                col_d(s).map(|c| a.add(r_reg + s, c)),
+                col_d(s + 1).map(|c| a.add(r_reg + s, c)),
+            ];
             let sr = a.add(r_reg + s, col_s(s));
             a_reg.push((pair, sr));
         }
@@ -324,7 +332,10 @@ impl Layout {
         let mut a_env = Vec::with_capacity(n);
         for s in 0..n {
             let r = r_env + s;
-            let pair = [col_d(s).map(|c| a.add(r, c)), col_d(s + 1).map(|c| a.add(r, c))];
+            let pair = [
+                col_d(s).map(|c| a.add(r, c)),
+                col_d(s + 1).map(|c| a.add(r, c)),
+            ];
             a_env.push((pair, a.add(r, col_t(s))));
         }
         let r_tnn = row;
@@ -404,7 +415,9 @@ pub struct Sqp {
 
 impl std::fmt::Debug for Sqp {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Sqp").field("settings", &self.settings).finish_non_exhaustive()
+        f.debug_struct("Sqp")
+            .field("settings", &self.settings)
+            .finish_non_exhaustive()
     }
 }
 
@@ -444,14 +457,28 @@ impl StepFns<'_> {
         let m = &self.model.vehicle.motor;
         let (t, w) = (kin.torque, kin.omega);
         let p = t * w;
-        let dp = [kin.d_torque[0] * w + t * kin.d_omega[0], kin.d_torque[1] * w + t * kin.d_omega[1]];
+        let dp = [
+            kin.d_torque[0] * w + t * kin.d_omega[0],
+            kin.d_torque[1] * w + t * kin.d_omega[1],
+        ];
         let preg = m.regen_power_w.max(1.0);
         (
-            [t / m.peak_torque_nm - 1.0, p / m.peak_power_w - 1.0, -t / m.regen_torque_nm - 1.0, -p / preg - 1.0],
             [
-                [kin.d_torque[0] / m.peak_torque_nm, kin.d_torque[1] / m.peak_torque_nm],
+                t / m.peak_torque_nm - 1.0,
+                p / m.peak_power_w - 1.0,
+                -t / m.regen_torque_nm - 1.0,
+                -p / preg - 1.0,
+            ],
+            [
+                [
+                    kin.d_torque[0] / m.peak_torque_nm,
+                    kin.d_torque[1] / m.peak_torque_nm,
+                ],
                 [dp[0] / m.peak_power_w, dp[1] / m.peak_power_w],
-                [-kin.d_torque[0] / m.regen_torque_nm, -kin.d_torque[1] / m.regen_torque_nm],
+                [
+                    -kin.d_torque[0] / m.regen_torque_nm,
+                    -kin.d_torque[1] / m.regen_torque_nm,
+                ],
                 [-dp[0] / preg, -dp[1] / preg],
             ],
         )
@@ -488,7 +515,12 @@ pub(crate) fn modified_ldl(d: &mut [f64], e: &mut [f64], floor: f64, kappa: f64)
     }
     // Re-assemble L·D·Lᵀ.
     for j in 0..n {
-        d[j] = dd[j] + if j >= 1 { l[j - 1] * l[j - 1] * dd[j - 1] } else { 0.0 };
+        d[j] = dd[j]
+            + if j >= 1 {
+                l[j - 1] * l[j - 1] * dd[j - 1]
+            } else {
+                0.0
+            };
         if j + 1 < n {
             e[j] = l[j] * dd[j];
         }
@@ -498,7 +530,10 @@ pub(crate) fn modified_ldl(d: &mut [f64], e: &mut [f64], floor: f64, kappa: f64)
 impl Sqp {
     /// A solver with the given settings.
     pub fn new(settings: SqpSettings) -> Self {
-        Self { settings, workspace: None }
+        Self {
+            settings,
+            workspace: None,
+        }
     }
 
     /// Linearizes everything at `v` (node speeds, v_0 … v_N).
@@ -507,10 +542,17 @@ impl Sqp {
         let dt = problem.dt_s;
         let model = problem.energy_model();
         let fns = StepFns { model, dt };
-        let kins: Vec<_> = v.windows(2).map(|w| model.kinematics(w[0], w[1], dt)).collect();
+        let kins: Vec<_> = v
+            .windows(2)
+            .map(|w| model.kinematics(w[0], w[1], dt))
+            .collect();
         let torques: Vec<f64> = kins.iter().map(|k| k.torque).collect();
         let weights = model.penalty_weights(&torques, dt);
-        let sig = if k_pen > 0 { model.increase_indicators(&torques) } else { Vec::new() };
+        let sig = if k_pen > 0 {
+            model.increase_indicators(&torques)
+        } else {
+            Vec::new()
+        };
         let p = problem.request.penalty.fraction;
         let s = 1.0 / ENERGY_SCALE_J;
         let mut lin = Linearization {
@@ -587,10 +629,21 @@ impl Sqp {
     }
 
     /// Hessian of the Lagrangian, written into the workspace's P values.
-    fn hessian(&self, problem: &Problem, v: &[f64], lin: &Linearization, mult: &Multipliers, kappa: f64, ws: &mut Workspace) {
+    fn hessian(
+        &self,
+        problem: &Problem,
+        v: &[f64],
+        lin: &Linearization,
+        mult: &Multipliers,
+        kappa: f64,
+        ws: &mut Workspace,
+    ) {
         let n = problem.n_steps;
         let dt = problem.dt_s;
-        let fns = StepFns { model: problem.energy_model(), dt };
+        let fns = StepFns {
+            model: problem.energy_model(),
+            dt,
+        };
         let lay = &ws.layout;
         let mut diag = vec![0.0; lay.nd];
         let mut off = vec![0.0; lay.nd.saturating_sub(1)];
@@ -607,7 +660,8 @@ impl Sqp {
                 let (_, dfm, _, dgm) = fns.branches(va - pa, vb - pb);
                 for r in 0..2 {
                     blk[r][col] += s
-                        * (lam[0] * lin.factor[step] * (dfp[r] - dfm[r]) + lam[1] * (dgp[r] - dgm[r]))
+                        * (lam[0] * lin.factor[step] * (dfp[r] - dfm[r])
+                            + lam[1] * (dgp[r] - dgm[r]))
                         / (2.0 * h);
                 }
                 if active_env {
@@ -643,13 +697,23 @@ impl Sqp {
     }
 
     /// Writes A, b, q for the iterate `v` with trust radius `radius`.
-    fn fill(&self, problem: &Problem, v: &[f64], lin: &Linearization, radius: f64, ws: &mut Workspace) {
+    fn fill(
+        &self,
+        problem: &Problem,
+        v: &[f64],
+        lin: &Linearization,
+        radius: f64,
+        ws: &mut Workspace,
+    ) {
         let lay = &ws.layout;
         let n = lay.n;
         let a = &mut ws.a_nz;
         let b = &mut ws.b;
         let set = |a: &mut Vec<f64>, slot: usize, val: f64| a[lay.a_pos[slot]] = val;
-        let dist: f64 = v.windows(2).map(|w| 0.5 * (w[0] + w[1]) * problem.dt_s).sum();
+        let dist: f64 = v
+            .windows(2)
+            .map(|w| 0.5 * (w[0] + w[1]) * problem.dt_s)
+            .sum();
         for &sl in &lay.a_dist {
             set(a, sl, 1.0);
         }
@@ -717,8 +781,19 @@ impl Sqp {
             p.nzval.copy_from_slice(&ws.p_nz);
             let mut a = lay.a_csc.clone();
             a.nzval.copy_from_slice(&ws.a_nz);
-            let cones = [SupportedConeT::ZeroConeT(1), SupportedConeT::NonnegativeConeT(lay.rows - 1)];
-            let solver = DefaultSolver::new(&p, &ws.q, &a, &ws.b, &cones, qp_settings(self.settings.qp_max_iter)).ok()?;
+            let cones = [
+                SupportedConeT::ZeroConeT(1),
+                SupportedConeT::NonnegativeConeT(lay.rows - 1),
+            ];
+            let solver = DefaultSolver::new(
+                &p,
+                &ws.q,
+                &a,
+                &ws.b,
+                &cones,
+                qp_settings(self.settings.qp_max_iter),
+            )
+            .ok()?;
             ws.solver = Some(solver);
         } else {
             let solver = ws.solver.as_mut()?;
@@ -728,7 +803,6 @@ impl Sqp {
         }
         let solver = ws.solver.as_mut()?;
         solver.solve();
-        if std::env::var("SQP_TRACE").is_ok() { eprintln!("  qp iters {} time {:.2}ms status {:?}", solver.solution.iterations, solver.solution.solve_time*1e3, solver.solution.status); }
         match solver.solution.status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => {
                 Some((solver.solution.x.clone(), solver.solution.z.clone()))
@@ -761,7 +835,12 @@ impl Sqp {
 
     /// Runs the SQP from `start` (which must satisfy the linear constraints; see
     /// [`project`]).
-    pub fn solve(&mut self, problem: &Problem, start: &StartPoint, clock: &dyn Stopwatch) -> SqpResult {
+    pub fn solve(
+        &mut self,
+        problem: &Problem,
+        start: &StartPoint,
+        clock: &dyn Stopwatch,
+    ) -> SqpResult {
         let n = problem.n_steps;
         let k_pen = if problem.request.penalty.is_active() {
             problem.request.penalty.window_steps(problem.dt_s)
@@ -772,14 +851,36 @@ impl Sqp {
         let mut v = start.profile.speeds_mps.clone();
         let mut lin = self.linearize(problem, &v, k_pen);
         let mut phi = self.merit(&lin);
-        let mut mult = start.multipliers.clone().filter(|m| m.branch.len() == n).unwrap_or_else(|| {
-            // Cold: λ = 1 on the active branch.
-            Multipliers {
-                branch: (0..n).map(|s| if lin.fwd[s] >= lin.reg[s] { [1.0, 0.0] } else { [0.0, 1.0] }).collect(),
-                envelope: vec![[0.0; 4]; n],
-            }
-        });
-        let mut radius = self.settings.tr_initial_mps;
+        let mut mult = start
+            .multipliers
+            .clone()
+            .filter(|m| m.branch.len() == n)
+            .unwrap_or_else(|| {
+                // Cold: λ = 1 on the active branch.
+                Multipliers {
+                    branch: (0..n)
+                        .map(|s| {
+                            if lin.fwd[s] >= lin.reg[s] {
+                                [1.0, 0.0]
+                            } else {
+                                [0.0, 1.0]
+                            }
+                        })
+                        .collect(),
+                    envelope: vec![[0.0; 4]; n],
+                }
+            });
+        // A warm start is near a solution: start with a small trust region so that the
+        // first steps stay in its basin.
+        let warm = start
+            .multipliers
+            .as_ref()
+            .is_some_and(|m| m.branch.len() == n);
+        let mut radius = if warm {
+            self.settings.tr_warm_mps
+        } else {
+            self.settings.tr_initial_mps
+        };
         let mut status = SqpStatus::MaxIterations;
         let mut kkt = f64::INFINITY;
         let mut iterations = 0;
@@ -821,7 +922,11 @@ impl Sqp {
                 hd[i + 1] += o * d[i];
             }
             let quad: f64 = 0.5 * d.iter().zip(&hd).map(|(a, b)| a * b).sum::<f64>();
-            let lin_part: f64 = x[lay.nd..].iter().zip(&ws.q[lay.nd..]).map(|(a, b)| a * b).sum();
+            let lin_part: f64 = x[lay.nd..]
+                .iter()
+                .zip(&ws.q[lay.nd..])
+                .map(|(a, b)| a * b)
+                .sum();
             let model_val = quad + lin_part;
             let pred = phi - model_val;
             let dnorm = d.iter().fold(0.0f64, |a, &x| a.max(x.abs()));
@@ -838,9 +943,13 @@ impl Sqp {
             }
             let env_viol = lin.env.iter().fold(0.0f64, |a, &x| a.max(x));
             let tr_active = dnorm >= 0.999 * radius;
-            kkt = stat.max(compl).max(env_viol.max(0.0) * self.settings.penalty_nu);
+            kkt = stat
+                .max(compl)
+                .max(env_viol.max(0.0) * self.settings.penalty_nu);
             let new_mult = Multipliers {
-                branch: (0..n).map(|s| [z[lay.r_fwd + s], z[lay.r_reg + s]]).collect(),
+                branch: (0..n)
+                    .map(|s| [z[lay.r_fwd + s], z[lay.r_reg + s]])
+                    .collect(),
                 envelope: (0..n)
                     .map(|s| {
                         let mut m = [0.0; 4];
@@ -865,7 +974,11 @@ impl Sqp {
             }
             if pred <= self.settings.tol_decrease * phi.abs().max(1.0) {
                 mult = new_mult;
-                status = if kkt <= 10.0 * self.settings.tol_kkt { SqpStatus::Solved } else { SqpStatus::Stalled };
+                status = if kkt <= 10.0 * self.settings.tol_kkt {
+                    SqpStatus::Solved
+                } else {
+                    SqpStatus::Stalled
+                };
                 break;
             }
             let mut trial = v.clone();
@@ -876,7 +989,6 @@ impl Sqp {
             let trial_phi = self.merit(&trial_lin);
             let ared = phi - trial_phi;
             let rho = ared / pred;
-            if std::env::var("SQP_TRACE").is_ok() { eprintln!("it {iterations} phi {phi:.6} pred {pred:.3e} ared {ared:.3e} rho {rho:.3} |d| {dnorm:.3e} R {radius:.3e} kkt {kkt:.2e} stat {stat:.2e} compl {compl:.2e}"); }
             if rho >= 1e-4 {
                 v = trial;
                 lin = trial_lin;
@@ -910,7 +1022,15 @@ impl Sqp {
         let profile = SpeedProfile::new(problem.dt_s, v);
         let energy = problem.energy_model().evaluate(&profile);
         self.workspace = Some(ws);
-        SqpResult { profile, energy, iterations, kkt_residual: kkt, status, solve_time: clock.elapsed(), multipliers: mult }
+        SqpResult {
+            profile,
+            energy,
+            iterations,
+            kkt_residual: kkt,
+            status,
+            solve_time: clock.elapsed(),
+            multipliers: mult,
+        }
     }
 }
 
@@ -971,15 +1091,27 @@ pub fn project(problem: &Problem, guess: &SpeedProfile) -> Option<SpeedProfile> 
         pcsc.nzval[ppos[d]] = 1.0;
     }
     let q: Vec<f64> = (0..nd).map(|i| -g[i + 1]).collect();
-    let cones = [SupportedConeT::ZeroConeT(1), SupportedConeT::NonnegativeConeT(row - 1)];
+    let cones = [
+        SupportedConeT::ZeroConeT(1),
+        SupportedConeT::NonnegativeConeT(row - 1),
+    ];
     let mut solver = DefaultSolver::new(&pcsc, &q, &acsc, &b, &cones, qp_settings(100)).ok()?;
     solver.solve();
-    if !matches!(solver.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+    if !matches!(
+        solver.solution.status,
+        SolverStatus::Solved | SolverStatus::AlmostSolved
+    ) {
         return None;
     }
     let mut speeds = Vec::with_capacity(n + 1);
     speeds.push(v0);
-    speeds.extend(solver.solution.x.iter().map(|&x| x.clamp(0.0, problem.v_max_mps)));
+    speeds.extend(
+        solver
+            .solution
+            .x
+            .iter()
+            .map(|&x| x.clamp(0.0, problem.v_max_mps)),
+    );
     speeds.push(0.0);
     // Restore the distance exactly after clamping (scale interior speeds).
     let mut prof = SpeedProfile::new(problem.dt_s, speeds);
@@ -1005,7 +1137,10 @@ mod tests {
         // Positive definite: unchanged.
         let (mut d, mut e) = (vec![4.0, 4.0, 4.0], vec![1.0, 1.0]);
         modified_ldl(&mut d, &mut e, 1e-9, 1.0);
-        assert!(d.iter().zip([4.0, 4.0, 4.0]).all(|(a, b)| (a - b).abs() < 1e-12));
+        assert!(d
+            .iter()
+            .zip([4.0, 4.0, 4.0])
+            .all(|(a, b)| (a - b).abs() < 1e-12));
         assert!(e.iter().all(|x| (x - 1.0).abs() < 1e-12));
         // Indefinite: the result is positive definite (all leading minors > 0).
         let (mut d, mut e) = (vec![1.0, -3.0, 2.0], vec![2.0, 0.5]);

@@ -208,7 +208,9 @@ impl Vehicle {
 
     /// Speed-independent road load `m·g·(f_r·cos θ + sin θ)` on grade `θ` (rad), N.
     pub fn road_load_n(&self, grade_rad: f64) -> f64 {
-        self.mass_kg * self.gravity_mps2 * (self.rolling_coefficient * grade_rad.cos() + grade_rad.sin())
+        self.mass_kg
+            * self.gravity_mps2
+            * (self.rolling_coefficient * grade_rad.cos() + grade_rad.sin())
     }
 
     /// Motor speed for a vehicle speed, rad/s.
@@ -253,12 +255,18 @@ mod tests {
         assert!(e.to_string().contains("colour"), "{e}");
         let neg = base.replace("mass_kg: 1525", "mass_kg: -3");
         let e = Vehicle::from_yaml(&neg, "x").unwrap_err();
-        assert!(e.to_string().contains("mass_kg") && e.to_string().contains("-3"), "{e}");
+        assert!(
+            e.to_string().contains("mass_kg") && e.to_string().contains("-3"),
+            "{e}"
+        );
         let zero = base.replace("wheel_radius_m: 0.316", "wheel_radius_m: 0");
         let e = Vehicle::from_yaml(&zero, "x").unwrap_err();
         assert!(e.to_string().contains("wheel_radius_m"), "{e}");
         let nan = base.replace("drag_area_m2: 0.6583", "drag_area_m2: .nan");
         let e = Vehicle::from_yaml(&nan, "x").unwrap_err();
-        assert!(e.to_string().contains("drag_area_m2") && e.to_string().contains("NaN"), "{e}");
+        assert!(
+            e.to_string().contains("drag_area_m2") && e.to_string().contains("NaN"),
+            "{e}"
+        );
     }
 }

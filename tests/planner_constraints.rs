@@ -1,0 +1,44 @@
+//! Every optimizer result satisfies every constraint of eq. 12 to 1e-6, and its reported
+//! energy is the energy model's.
+
+mod common;
+use common::*;
+use proptest::prelude::*;
+use speed_advisor::planner::Planner;
+
+fn check(vehicle: &str, map: &str, x: f64, v: f64, n: usize) {
+    let p = problem(vehicle, map, x, v, n);
+    let plan = Planner::default().plan(&p);
+    let r = &plan.result;
+    let viol = p.constraint_violation(&r.profile);
+    assert!(
+        viol.is_feasible(1e-6),
+        "{vehicle}/{map} {x} m @ {v}: {viol:?}"
+    );
+    let again = p.energy_model().evaluate(&r.profile).total_j;
+    assert!((again - r.energy.total_j).abs() < 1e-9 * again.abs().max(1.0));
+    assert!(r.energy.total_j.is_finite() && r.energy.total_j > 0.0);
+    assert_eq!(
+        r.energy.friction_brake_j, 0.0,
+        "plans brake within the regenerative envelope"
+    );
+}
+
+#[test]
+fn every_map_and_vehicle_350m() {
+    for v in VEHICLES {
+        for m in MAPS {
+            check(v, m, 350.0, 7.0, 70);
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+    #[test]
+    fn random_requests_are_feasible(
+        vi in 0usize..2, mi in 0usize..7, x in 150.0f64..1500.0, v in 4.0f64..11.0, n in 30usize..90
+    ) {
+        check(VEHICLES[vi], MAPS[mi], x, v, n);
+    }
+}

@@ -1,0 +1,63 @@
+//! Receding-horizon re-planning: a warm start from the previous plan shifted by 0.1 s
+//! converges in far fewer SQP iterations than a cold start, to a plan as good.
+
+mod common;
+use common::*;
+use speed_advisor::planner::Planner;
+use speed_advisor::problem::{Grid, Problem};
+use speed_advisor::sqp::NoClock;
+
+#[test]
+fn warm_replan_needs_far_fewer_iterations() {
+    let shift = 0.1;
+    let mut ratios = Vec::new();
+    for veh in VEHICLES {
+        for map in MAPS {
+            let p = problem(veh, map, 350.0, 7.0, 100);
+            let mut planner = Planner::default();
+            let cold = planner.plan(&p).result;
+            // The vehicle followed the plan for 0.1 s.
+            let fine = cold.profile.resample(p.n_steps * 20);
+            let travelled: f64 = fine.cumulative_distance_m()[2];
+            let mut req = p.request.clone();
+            req.distance_m -= travelled;
+            req.duration_s -= shift;
+            req.v0_mps = cold.profile.speed_at(shift);
+            req.grid = Grid::Steps(p.n_steps);
+            let p2 = Problem::new(p.vehicle.clone(), p.powertrain.clone(), req).unwrap();
+            let cold2 = Planner::default().plan(&p2).result;
+            let warm = planner.replan(&p2, &cold, shift, &NoClock).result;
+            assert!(p2.constraint_violation(&warm.profile).is_feasible(1e-6));
+            eprintln!(
+                "{veh}/{map}: cold {} it {:.2} kJ, warm {} it {:.2} kJ",
+                cold2.iterations,
+                cold2.energy.total_j / 1e3,
+                warm.iterations,
+                warm.energy.total_j / 1e3
+            );
+            // At least as good as the rest of the previous plan (a warm start keeps its
+            // basin; a cold re-plan may land in a better or a worse one).
+            let spent: f64 = p
+                .energy_model()
+                .evaluate(&speed_advisor::SpeedProfile::new(
+                    fine.dt_s,
+                    fine.speeds_mps[..=2].to_vec(),
+                ))
+                .total_j;
+            let rest = cold.energy.total_j - spent;
+            assert!(
+                warm.energy.total_j <= rest * 1.002 + 10.0,
+                "{veh}/{map}: warm {} J > rest {rest} J",
+                warm.energy.total_j
+            );
+            ratios.push(warm.iterations as f64 / cold2.iterations as f64);
+        }
+    }
+    ratios.sort_by(f64::total_cmp);
+    let median = ratios[ratios.len() / 2];
+    eprintln!("warm/cold iteration ratios: {ratios:.2?}");
+    assert!(
+        median <= 0.25,
+        "median warm/cold iteration ratio {median:.2}"
+    );
+}
