@@ -133,7 +133,22 @@ pub fn solve(problem: &Problem, settings: &DpSettings) -> Option<DpSolution> {
     for jx in 0..n_x {
         values[k_stages][jx] = w_short * (x_total - jx as f64 * dx);
     }
+    // Distance window of each stage: no more than the fastest profile has covered, and
+    // no less than X minus what the fastest profile could still cover.
+    let cum = fast.cumulative_distance_m();
+    let total_fast = *cum.last().unwrap_or(&0.0);
+    let window: Vec<(usize, usize)> = cum
+        .iter()
+        .map(|&c| {
+            let x_hi = c.min(x_total);
+            let x_lo = (x_total - (total_fast - c)).max(0.0);
+            let lo = ((x_lo / dx).floor() as usize).saturating_sub(1);
+            let hi = ((x_hi / dx).ceil() as usize + 1).min(n_x);
+            (lo.min(hi), hi)
+        })
+        .collect();
     for k in (1..k_stages).rev() {
+        let (wlo, whi) = window[k];
         let (head, tail) = values.split_at_mut(k + 1);
         let next = &tail[0];
         let cur = &mut head[k];
@@ -148,8 +163,8 @@ pub fn solve(problem: &Problem, settings: &DpSettings) -> Option<DpSolution> {
                 let o = u.floor() as usize;
                 let f = u - o as f64;
                 let row = &mut cur[i * n_x..(i + 1) * n_x];
-                let end = n_x.saturating_sub(o + 1);
-                for jx in 0..end {
+                let end = n_x.saturating_sub(o + 1).min(whi);
+                for jx in wlo..end {
                     let val = cost + vf[jx + o] * (1.0 - f) + vf[jx + o + 1] * f;
                     if val < row[jx] {
                         row[jx] = val;

@@ -12,6 +12,9 @@ pub const SEED_GRIDS: [(usize, f64, usize); 4] = [
     (25, 0.2, 100),
 ];
 
+/// SQP iterations spent on each seed before the best is polished fully.
+pub const SCREEN_ITERATIONS: usize = 15;
+
 /// Steps of the coarse grid on which the seeds are polished: Δt about 1.5 s, at least 60.
 fn coarse_steps(problem: &Problem) -> usize {
     ((problem.duration_s() / 1.5).round() as usize)
@@ -108,9 +111,13 @@ impl Planner {
             None
         };
         let stage_problem = coarse.as_ref().unwrap_or(problem);
+        // Screen the seeds with a short SQP each, then polish only the best one fully.
+        let mut screen = Planner::new(SqpSettings {
+            max_iter: SCREEN_ITERATIONS,
+            ..self.sqp.settings.clone()
+        });
         let mut best: Option<Plan> = None;
         let mut iterations = 0;
-        let mut coarse_planner = Planner::new(self.sqp.settings.clone());
         for grid in SEED_GRIDS {
             let settings = DpSettings {
                 stages: grid.0.min(stage_problem.n_steps),
@@ -120,13 +127,8 @@ impl Planner {
             let Some(sol) = dp::solve(stage_problem, &settings) else {
                 continue;
             };
-            let planner = if coarse.is_some() {
-                &mut coarse_planner
-            } else {
-                &mut *self
-            };
             let plan =
-                planner.polish_with_clock(stage_problem, &sol.profile, None, Start::Dp, clock);
+                screen.polish_with_clock(stage_problem, &sol.profile, None, Start::Dp, clock);
             iterations += plan.result.iterations;
             if best
                 .as_ref()
@@ -135,8 +137,19 @@ impl Planner {
                 best = Some(plan);
             }
         }
-        let best = match best {
-            Some(b) => b,
+        let mut plan = match best {
+            Some(b) => {
+                let same_grid = coarse.is_none();
+                let mult = same_grid.then(|| b.result.multipliers.clone());
+                let full =
+                    self.polish_with_clock(problem, &b.result.profile, mult, Start::Dp, clock);
+                iterations += full.result.iterations;
+                if same_grid && b.result.energy.total_j < full.result.energy.total_j {
+                    b
+                } else {
+                    full
+                }
+            }
             None => {
                 let plan = self.polish_with_clock(
                     problem,
@@ -148,14 +161,6 @@ impl Planner {
                 iterations += plan.result.iterations;
                 plan
             }
-        };
-        let mut plan = if coarse.is_some() && best.start != Start::Fallback {
-            let fine =
-                self.polish_with_clock(problem, &best.result.profile, None, Start::Dp, clock);
-            iterations += fine.result.iterations;
-            fine
-        } else {
-            best
         };
         plan.result.iterations = iterations;
         plan.result.solve_time = clock.elapsed();

@@ -92,6 +92,8 @@ pub struct SqpSettings {
     pub penalty_nu: f64,
     /// Floor added to the Hessian diagonal (kJ per (m/s)²).
     pub hessian_floor: f64,
+    /// Convexify with ρ·∇c∇cᵀ of the active constraints before the modified Cholesky.
+    pub hessian_augment: bool,
     /// Iteration limit of each QP.
     pub qp_max_iter: u32,
     /// Wall-time budget; checked between iterations with the injected stopwatch.
@@ -109,6 +111,7 @@ impl Default for SqpSettings {
             tr_min_mps: 1e-9,
             penalty_nu: 1e3,
             hessian_floor: 1e-6,
+            hessian_augment: true,
             qp_max_iter: 60,
             time_budget: None,
         }
@@ -648,6 +651,7 @@ impl Sqp {
         let mut diag = vec![0.0; lay.nd];
         let mut off = vec![0.0; lay.nd.saturating_sub(1)];
         let s = 1.0 / ENERGY_SCALE_J;
+        let mut blocks = Vec::with_capacity(n);
         for step in 0..n {
             let (va, vb) = (v[step], v[step + 1]);
             let h = 1e-5 * (1.0 + va.abs().max(vb.abs()));
@@ -674,7 +678,47 @@ impl Sqp {
                     }
                 }
             }
-            let (a, b, c) = (blk[0][0], 0.5 * (blk[0][1] + blk[1][0]), blk[1][1]);
+            blocks.push((blk[0][0], 0.5 * (blk[0][1] + blk[1][0]), blk[1][1]));
+        }
+        // Augmented-Lagrangian convexification: for every constraint active at `v`, add
+        // ρ·∇c·∇cᵀ. On the tangent space of the active constraints this changes nothing,
+        // so the QP step is unchanged while the active set holds, but it removes the
+        // negative curvature that the constraints already control (notably the kinetic
+        // terms of adjacent steps with different branches, eq. 8 with eq. 10).
+        let gamma = blocks
+            .iter()
+            .fold(self.settings.hessian_floor, |g, &(a, b, c)| {
+                g.max(a.abs()).max(b.abs()).max(c.abs())
+            });
+        let (lo_step, hi_step) = problem.step_bounds();
+        for (step, blk) in blocks.iter_mut().enumerate() {
+            if !self.settings.hessian_augment {
+                break;
+            }
+            let lam = mult.branch.get(step).copied().unwrap_or([0.0, 0.0]);
+            if lam[0] > 1e-6 && lam[1] > 1e-6 {
+                let lo_node = step.saturating_sub(lay.k_pen);
+                let df = &lin.d_fwd[step];
+                let g = [
+                    df[step - lo_node] - lin.d_reg[step][0],
+                    df[step + 1 - lo_node] - lin.d_reg[step][1],
+                ];
+                let nrm2 = g[0] * g[0] + g[1] * g[1];
+                if nrm2 > 1e-300 {
+                    let rho = gamma / nrm2;
+                    blk.0 += rho * g[0] * g[0];
+                    blk.1 += rho * g[0] * g[1];
+                    blk.2 += rho * g[1] * g[1];
+                }
+            }
+            let dvs = v[step + 1] - v[step];
+            if dvs >= hi_step - 1e-7 || dvs <= lo_step + 1e-7 {
+                blk.0 += gamma;
+                blk.1 -= gamma;
+                blk.2 += gamma;
+            }
+        }
+        for (step, &(a, b, c)) in blocks.iter().enumerate() {
             let ia = (1..n).contains(&step).then(|| step - 1);
             let ib = (1..n).contains(&(step + 1)).then_some(step);
             if let Some(i) = ia {
@@ -685,6 +729,14 @@ impl Sqp {
             }
             if let (Some(i), Some(_)) = (ia, ib) {
                 off[i] += b;
+            }
+        }
+        if self.settings.hessian_augment {
+            for i in 0..lay.nd {
+                let vi = v[i + 1];
+                if vi <= 1e-7 || vi >= problem.v_max_mps - 1e-7 {
+                    diag[i] += gamma;
+                }
             }
         }
         modified_ldl(&mut diag, &mut off, self.settings.hessian_floor, kappa);
