@@ -130,8 +130,8 @@ pub fn solve(problem: &Problem, settings: &DpSettings) -> Option<DpSolution> {
 
     // values[k][i * n_x + jx]
     let mut values: Vec<Vec<f64>> = vec![vec![BIG; (n_v + 1) * n_x]; k_stages + 1];
-    for jx in 0..n_x {
-        values[k_stages][jx] = w_short * (x_total - jx as f64 * dx);
+    for (jx, slot) in values[k_stages][..n_x].iter_mut().enumerate() {
+        *slot = w_short * (x_total - jx as f64 * dx);
     }
     // Distance window of each stage: no more than the fastest profile has covered, and
     // no less than X minus what the fastest profile could still cover.

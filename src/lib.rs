@@ -6,7 +6,9 @@ pub mod map;
 pub mod planner;
 pub mod problem;
 pub mod profile;
+pub mod report;
 pub mod sqp;
+pub mod study;
 pub mod typical;
 pub mod vehicle;
 

@@ -4,13 +4,30 @@
 use crate::dp::{self, DpSettings};
 use crate::problem::{Grid, Problem};
 
-/// DP grids of the cold start's seeds: (stages, speed step m/s, distance nodes).
-pub const SEED_GRIDS: [(usize, f64, usize); 4] = [
-    (50, 0.2, 200),
-    (25, 0.3, 400),
-    (40, 0.5, 160),
-    (25, 0.2, 100),
+/// DP grids of the cold start's seeds, relative to the problem: (stage length s, speed
+/// step m/s, distance step m, largest number of distance nodes). Measured on the paper's
+/// cases: which grid seeds the best basin varies from case to case (e.g. 2100 m on map
+/// type 5 wants 1 s stages and a coarse speed grid, 350 m on type 1 a fine speed grid).
+pub const SEED_GRIDS: [(f64, f64, f64, usize); 4] = [
+    (1.0, 0.5, 3.5, 1000),
+    (1.0, 0.2, 1.75, 400),
+    (2.0, 0.3, 0.875, 1000),
+    (2.0, 0.2, 3.5, 600),
 ];
+
+/// The DP settings of one seed grid for a problem.
+fn seed_settings(problem: &Problem, grid: (f64, f64, f64, usize)) -> DpSettings {
+    let (stage_s, dv, dx, max_nodes) = grid;
+    DpSettings {
+        stages: ((problem.duration_s() / stage_s).round() as usize)
+            .clamp(10, problem.n_steps.max(10)),
+        speed_step_mps: dv,
+        distance_nodes: ((problem.distance_m() / dx).round() as usize).clamp(100, max_nodes),
+    }
+}
+
+/// Screened seeds polished fully on the problem's grid.
+pub const POLISHED_CANDIDATES: usize = 2;
 
 /// SQP iterations spent on each seed before the best is polished fully.
 pub const SCREEN_ITERATIONS: usize = 15;
@@ -116,40 +133,41 @@ impl Planner {
             max_iter: SCREEN_ITERATIONS,
             ..self.sqp.settings.clone()
         });
-        let mut best: Option<Plan> = None;
+        let mut screened: Vec<Plan> = Vec::with_capacity(SEED_GRIDS.len());
         let mut iterations = 0;
         for grid in SEED_GRIDS {
-            let settings = DpSettings {
-                stages: grid.0.min(stage_problem.n_steps),
-                speed_step_mps: grid.1,
-                distance_nodes: grid.2,
-            };
+            let settings = seed_settings(stage_problem, grid);
             let Some(sol) = dp::solve(stage_problem, &settings) else {
                 continue;
             };
             let plan =
                 screen.polish_with_clock(stage_problem, &sol.profile, None, Start::Dp, clock);
             iterations += plan.result.iterations;
+            screened.push(plan);
+        }
+        screened.sort_by(|a, b| a.result.energy.total_j.total_cmp(&b.result.energy.total_j));
+        // Polish the best few fully on the problem's grid and keep the best of them.
+        let same_grid = coarse.is_none();
+        let mut best: Option<Plan> = None;
+        for cand in screened.into_iter().take(POLISHED_CANDIDATES) {
+            let mult = same_grid.then(|| cand.result.multipliers.clone());
+            let full =
+                self.polish_with_clock(problem, &cand.result.profile, mult, Start::Dp, clock);
+            iterations += full.result.iterations;
+            let pick = if same_grid && cand.result.energy.total_j < full.result.energy.total_j {
+                cand
+            } else {
+                full
+            };
             if best
                 .as_ref()
-                .is_none_or(|b| plan.result.energy.total_j < b.result.energy.total_j)
+                .is_none_or(|b| pick.result.energy.total_j < b.result.energy.total_j)
             {
-                best = Some(plan);
+                best = Some(pick);
             }
         }
         let mut plan = match best {
-            Some(b) => {
-                let same_grid = coarse.is_none();
-                let mult = same_grid.then(|| b.result.multipliers.clone());
-                let full =
-                    self.polish_with_clock(problem, &b.result.profile, mult, Start::Dp, clock);
-                iterations += full.result.iterations;
-                if same_grid && b.result.energy.total_j < full.result.energy.total_j {
-                    b
-                } else {
-                    full
-                }
-            }
+            Some(b) => b,
             None => {
                 let plan = self.polish_with_clock(
                     problem,
