@@ -43,7 +43,8 @@
 //! The paper adds `p` % of the battery energy during the 1 s after any increase of wheel
 //! torque. Here an increase at step `j` is the C¹ indicator
 //! `σ_j = S((T_j − T_{j−1})/τ)` with the smoothstep `S(u) = 3u² − 2u³` on `[0, 1]`
-//! (0 below, 1 above) and a torque scale `τ` (default 5 N·m), `T_{−1}` the torque before the
+//! (0 below, 1 above) and a torque scale `τ` (default 30 % of the motor's peak torque:
+//! a transient is a sizeable step, not the ripple of cruising), `T_{−1}` the torque before the
 //! profile (0 from rest). Step `n` is penalised by the smooth "any increase in the window"
 //! `w_n = 1 − Π_{j=n−K+1..n} (1 − σ_j)`, `K = round(1 s/Δt)`, applied to the forward (drawn)
 //! energy only. `w_n` is C¹ in the speeds, so the optimizer differentiates it.
@@ -63,8 +64,10 @@ pub struct TransientPenalty {
     pub fraction: f64,
     /// How long after a torque increase the penalty applies, s (the paper: 1 s).
     pub window_s: f64,
-    /// Torque rise over which the increase indicator goes from 0 to 1, N·m.
-    pub torque_scale_nm: f64,
+    /// Torque rise over which the increase indicator goes from 0 to 1, as a fraction of
+    /// the motor's peak torque (0.3: a rise of 30 % of peak torque within one step counts
+    /// fully; smaller rises count in proportion, smoothly).
+    pub torque_scale: f64,
 }
 
 impl Default for TransientPenalty {
@@ -72,7 +75,7 @@ impl Default for TransientPenalty {
         Self {
             fraction: 0.0,
             window_s: 1.0,
-            torque_scale_nm: 5.0,
+            torque_scale: 0.3,
         }
     }
 }
@@ -320,7 +323,7 @@ impl<'a> EnergyModel<'a> {
 
     /// `σ_j` and `dσ_j/d(T_j − T_{j−1})` for every step.
     pub(crate) fn increase_indicators(&self, torques: &[f64]) -> Vec<(f64, f64)> {
-        let tau = self.penalty.torque_scale_nm;
+        let tau = self.penalty.torque_scale * self.vehicle.motor.peak_torque_nm;
         let mut prev = self.initial_torque_nm;
         torques
             .iter()

@@ -119,6 +119,31 @@ impl Planner {
     /// basin varies from case to case; so the planner polishes one seed per grid of
     /// [`SEED_GRIDS`] and keeps the best.
     pub fn plan_with_clock(&mut self, problem: &Problem, clock: &dyn Stopwatch) -> Plan {
+        let mut plan = self.plan_multiseed(problem, clock);
+        // With a transient penalty, also continue from the optimum without it: the DP
+        // seeds know nothing of the penalty, while the unpenalized optimum is an upper
+        // bound `E(v*₀; p)` that a local search from it can only improve.
+        if problem.request.penalty.is_active() {
+            let mut req = problem.request.clone();
+            req.penalty.fraction = 0.0;
+            if let Ok(free) = Problem::new(problem.vehicle.clone(), problem.powertrain.clone(), req)
+            {
+                let base = self.plan_multiseed(&free, clock);
+                let cont =
+                    self.polish_with_clock(problem, &base.result.profile, None, Start::Dp, clock);
+                let iterations =
+                    plan.result.iterations + base.result.iterations + cont.result.iterations;
+                if cont.result.energy.total_j < plan.result.energy.total_j {
+                    plan = cont;
+                }
+                plan.result.iterations = iterations;
+            }
+        }
+        plan.result.solve_time = clock.elapsed();
+        plan
+    }
+
+    fn plan_multiseed(&mut self, problem: &Problem, clock: &dyn Stopwatch) -> Plan {
         let coarse_n = coarse_steps(problem);
         let coarse = if coarse_n < problem.n_steps {
             let mut req = problem.request.clone();

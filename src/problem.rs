@@ -206,7 +206,7 @@ impl Problem {
         finite("grade_rad", r.grade_rad)?;
         finite("penalty.fraction", r.penalty.fraction)?;
         finite("penalty.window_s", r.penalty.window_s)?;
-        finite("penalty.torque_scale_nm", r.penalty.torque_scale_nm)?;
+        finite("penalty.torque_scale", r.penalty.torque_scale)?;
         finite("initial_torque_nm", r.initial_torque_nm)?;
         let bad = |field, value, reason| {
             Err(ProblemError::OutOfRange {
@@ -244,10 +244,10 @@ impl Problem {
         if r.penalty.window_s <= 0.0 {
             return bad("penalty.window_s", r.penalty.window_s, "must be > 0");
         }
-        if r.penalty.torque_scale_nm <= 0.0 {
+        if r.penalty.torque_scale <= 0.0 {
             return bad(
-                "penalty.torque_scale_nm",
-                r.penalty.torque_scale_nm,
+                "penalty.torque_scale",
+                r.penalty.torque_scale,
                 "must be > 0",
             );
         }

@@ -577,7 +577,7 @@ impl Sqp {
             let mut grad = vec![0.0; step + 2 - lo];
             grad[step - lo] += factor * df[0];
             grad[step + 1 - lo] += factor * df[1];
-            if k_pen > 0 && p > 0.0 && f > 0.0 {
+            if k_pen > 0 && p > 0.0 {
                 // d w_n / d T_j for j in the window, then T_j's dependence on v_j, v_{j+1}.
                 let first = (step + 1).saturating_sub(k_pen);
                 let prod: f64 = sig[first..=step].iter().map(|x| 1.0 - x.0).product();
@@ -1201,5 +1201,75 @@ mod tests {
         let m2 = d[0] * d[1] - e[0] * e[0];
         let m3 = d[2] * m2 - e[1] * e[1] * m1;
         assert!(m1 > 0.0 && m2 > 0.0 && m3 > 0.0, "{d:?} {e:?}");
+    }
+}
+
+#[cfg(test)]
+mod gradient_tests {
+    use super::*;
+    use crate::energy::TransientPenalty;
+    use crate::map::Powertrain;
+    use crate::problem::Request;
+    use crate::Vehicle;
+
+    /// The linearization's gradients (penalised forward branch with its window,
+    /// regenerative branch, envelope) match central differences.
+    #[test]
+    fn linearization_gradients_match_central_differences() {
+        let car = Vehicle::load("type1").unwrap();
+        for map in ["type2", "loss-leaf"] {
+            let pt = Powertrain::load(map, &car.motor).unwrap();
+            let mut req = Request::stop_to_stop(120.0, 6.0).with_steps(40);
+            req.penalty = TransientPenalty::with_fraction(0.3);
+            let p = Problem::new(car.clone(), pt, req).unwrap();
+            let n = p.n_steps;
+            let k = p.request.penalty.window_steps(p.dt_s);
+            // A wiggly profile with rises and falls of torque.
+            let mut v: Vec<f64> = (0..=n)
+                .map(|i| {
+                    let t = i as f64 / n as f64;
+                    8.0 * (std::f64::consts::PI * t).sin() + 0.7 * (17.0 * t).sin()
+                })
+                .collect();
+            v[0] = 0.0;
+            v[n] = 0.0;
+            for x in v.iter_mut() {
+                *x = x.max(0.0);
+            }
+            let sqp = Sqp::new(SqpSettings::default());
+            let lin = sqp.linearize(&p, &v, k);
+            let h = 1e-6;
+            for node in 1..n {
+                let mut vp = v.clone();
+                vp[node] += h;
+                let mut vm = v.clone();
+                vm[node] -= h;
+                let lp = sqp.linearize(&p, &vp, k);
+                let lm = sqp.linearize(&p, &vm, k);
+                for step in 0..n {
+                    let lo = step.saturating_sub(k);
+                    let fd = (lp.fwd[step] - lm.fwd[step]) / (2.0 * h);
+                    let an = if (lo..=step + 1).contains(&node) {
+                        lin.d_fwd[step][node - lo]
+                    } else {
+                        0.0
+                    };
+                    assert!(
+                        (fd - an).abs() <= 1e-4 * (1.0 + fd.abs()),
+                        "{map} fwd step {step} node {node}: fd {fd} an {an}"
+                    );
+                    let fd = (lp.reg[step] - lm.reg[step]) / (2.0 * h);
+                    let an = match node as isize - step as isize {
+                        0 => lin.d_reg[step][0],
+                        1 => lin.d_reg[step][1],
+                        _ => 0.0,
+                    };
+                    assert!(
+                        (fd - an).abs() <= 1e-4 * (1.0 + fd.abs()),
+                        "{map} reg step {step} node {node}: fd {fd} an {an}"
+                    );
+                }
+            }
+        }
     }
 }

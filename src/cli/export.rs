@@ -348,7 +348,7 @@ fn export<'a>(
             fraction: req.penalty.fraction,
             window_s: req.penalty.window_s,
             window_steps: req.penalty.window_steps(problem.dt_s),
-            torque_scale_nm: req.penalty.torque_scale_nm,
+            torque_scale_nm: req.penalty.torque_scale * problem.vehicle.motor.peak_torque_nm,
             initial_torque_nm: req.initial_torque_nm,
         },
         powertrain: powertrain_out(&problem.powertrain, n_omega, n_torque),
