@@ -1273,3 +1273,43 @@ mod gradient_tests {
         }
     }
 }
+
+#[cfg(test)]
+mod workspace_tests {
+    use super::*;
+    use crate::map::Powertrain;
+    use crate::problem::Request;
+    use crate::Vehicle;
+
+    /// A QP whose data were updated in place gives the same step as a freshly built one.
+    #[test]
+    fn updated_qp_equals_fresh_qp() {
+        let car = Vehicle::load("type1").unwrap();
+        let pt = Powertrain::load("type2", &car.motor).unwrap();
+        let p = Problem::new(car, pt, Request::stop_to_stop(200.0, 6.0).with_steps(40)).unwrap();
+        let sqp = Sqp::new(SqpSettings::default());
+        let n = p.n_steps;
+        let seed = crate::planner::feasible_seed(&p);
+        let a = project(&p, &seed).unwrap().speeds_mps;
+        // A second, different iterate.
+        let b: Vec<f64> = a.iter().enumerate().map(|(i, v)| if i == 0 || i == n { *v } else { v * 0.97 + 0.2 }).collect();
+        let mult = |lin: &Linearization| Multipliers {
+            branch: (0..n).map(|s| if lin.fwd[s] >= lin.reg[s] { [1.0, 0.0] } else { [0.0, 1.0] }).collect(),
+            envelope: vec![[0.0; 4]; n],
+        };
+        let mut solve = |ws: &mut Workspace, v: &[f64]| {
+            let lin = sqp.linearize(&p, v, 0);
+            sqp.hessian(&p, v, &lin, &mult(&lin), 1.0, ws);
+            sqp.fill(&p, v, &lin, 0.5, ws);
+            sqp.solve_qp(ws).expect("QP solves").0
+        };
+        let mut fresh_ws = Sqp::new(SqpSettings::default()).workspace_for(n, 0);
+        let fresh = solve(&mut fresh_ws, &b);
+        let mut reused = Sqp::new(SqpSettings::default()).workspace_for(n, 0);
+        let _ = solve(&mut reused, &a);
+        let updated = solve(&mut reused, &b);
+        for (x, y) in fresh.iter().zip(&updated) {
+            assert!((x - y).abs() < 1e-5 * (1.0 + x.abs()), "{x} vs {y}");
+        }
+    }
+}
