@@ -1292,12 +1292,24 @@ mod workspace_tests {
         let seed = crate::planner::feasible_seed(&p);
         let a = project(&p, &seed).unwrap().speeds_mps;
         // A second, different iterate.
-        let b: Vec<f64> = a.iter().enumerate().map(|(i, v)| if i == 0 || i == n { *v } else { v * 0.97 + 0.2 }).collect();
+        let b: Vec<f64> = a
+            .iter()
+            .enumerate()
+            .map(|(i, v)| if i == 0 || i == n { *v } else { v * 0.97 + 0.2 })
+            .collect();
         let mult = |lin: &Linearization| Multipliers {
-            branch: (0..n).map(|s| if lin.fwd[s] >= lin.reg[s] { [1.0, 0.0] } else { [0.0, 1.0] }).collect(),
+            branch: (0..n)
+                .map(|s| {
+                    if lin.fwd[s] >= lin.reg[s] {
+                        [1.0, 0.0]
+                    } else {
+                        [0.0, 1.0]
+                    }
+                })
+                .collect(),
             envelope: vec![[0.0; 4]; n],
         };
-        let mut solve = |ws: &mut Workspace, v: &[f64]| {
+        let solve = |ws: &mut Workspace, v: &[f64]| {
             let lin = sqp.linearize(&p, v, 0);
             sqp.hessian(&p, v, &lin, &mult(&lin), 1.0, ws);
             sqp.fill(&p, v, &lin, 0.5, ws);
