@@ -33,15 +33,15 @@ fn compare(x: f64, v: f64, n: usize) {
     assert!(failures.is_empty(), "{failures:#?}");
 }
 
-// Not met yet: see the issue note. Run with `cargo test --release -- --ignored`.
 #[test]
-#[ignore = "target not met: the polished fine DP beats the planner by up to 1 % at 350 m and 6 % at 2100 m on some maps"]
 fn planner_matches_oracle_350m() {
     compare(350.0, 7.0, 50);
 }
 
+// Not met yet (vehicle 1, map type 5: the planner is 0.9 % above the polished fine DP);
+// run with `cargo test --release -- --ignored`.
 #[test]
-#[ignore = "target not met: the polished fine DP beats the planner by up to 1 % at 350 m and 6 % at 2100 m on some maps"]
+#[ignore = "target not met at 2100 m: vehicle 1 / map type 5 is 0.9 % above the polished fine DP"]
 fn planner_matches_oracle_2100m() {
     compare(2100.0, 7.0, 300);
 }
