@@ -119,6 +119,7 @@ impl Planner {
     /// basin varies from case to case; so the planner polishes one seed per grid of
     /// [`SEED_GRIDS`] and keeps the best.
     pub fn plan_with_clock(&mut self, problem: &Problem, clock: &dyn Stopwatch) -> Plan {
+        let t_start = clock.elapsed();
         let mut plan = self.plan_multiseed(problem, clock);
         // With a transient penalty, also continue from the optimum without it: the DP
         // seeds know nothing of the penalty, while the unpenalized optimum is an upper
@@ -139,11 +140,12 @@ impl Planner {
                 plan.result.iterations = iterations;
             }
         }
-        plan.result.solve_time = clock.elapsed();
+        plan.result.solve_time = clock.elapsed().saturating_sub(t_start);
         plan
     }
 
     fn plan_multiseed(&mut self, problem: &Problem, clock: &dyn Stopwatch) -> Plan {
+        let t_start = clock.elapsed();
         let coarse_n = coarse_steps(problem);
         let coarse = if coarse_n < problem.n_steps {
             let mut req = problem.request.clone();
@@ -179,11 +181,7 @@ impl Planner {
             let full =
                 self.polish_with_clock(problem, &cand.result.profile, mult, Start::Dp, clock);
             iterations += full.result.iterations;
-            let pick = if same_grid && cand.result.energy.total_j < full.result.energy.total_j {
-                cand
-            } else {
-                full
-            };
+            let pick = full;
             if best
                 .as_ref()
                 .is_none_or(|b| pick.result.energy.total_j < b.result.energy.total_j)
@@ -206,7 +204,7 @@ impl Planner {
             }
         };
         plan.result.iterations = iterations;
-        plan.result.solve_time = clock.elapsed();
+        plan.result.solve_time = clock.elapsed().saturating_sub(t_start);
         plan
     }
 
@@ -247,9 +245,23 @@ impl Planner {
         start: Start,
         clock: &dyn Stopwatch,
     ) -> Plan {
-        let projected = sqp::project(problem, guess)
-            .or_else(|| sqp::project(problem, &feasible_seed(problem)))
-            .unwrap_or_else(|| feasible_seed(problem));
+        // A guess already on the grid and within the linear constraints is used as it is
+        // (so a polish can only improve it); anything else is projected first.
+        let on_grid = guess.speeds_mps.len() == problem.n_steps + 1
+            && (guess.dt_s - problem.dt_s).abs() <= 1e-12 * problem.dt_s;
+        let linear_ok = on_grid && {
+            let r = problem.constraint_violation(guess);
+            [r.start, r.end, r.distance, r.speed, r.accel]
+                .iter()
+                .all(|&x| x <= 1e-9)
+        };
+        let projected = if linear_ok {
+            guess.clone()
+        } else {
+            sqp::project(problem, guess)
+                .or_else(|| sqp::project(problem, &feasible_seed(problem)))
+                .unwrap_or_else(|| feasible_seed(problem))
+        };
         let result = self.sqp.solve(
             problem,
             &StartPoint {

@@ -59,7 +59,8 @@ const ENERGY_SCALE_J: f64 = 1000.0;
 
 /// A source of elapsed time, injected so that the core reads no clock itself.
 pub trait Stopwatch {
-    /// Time elapsed since the solve began.
+    /// Time elapsed since the stopwatch's origin (any fixed instant, e.g. its creation).
+    /// Solvers only ever use differences of two readings.
     fn elapsed(&self) -> Duration;
 }
 
@@ -893,6 +894,7 @@ impl Sqp {
         start: &StartPoint,
         clock: &dyn Stopwatch,
     ) -> SqpResult {
+        let t_start = clock.elapsed();
         let n = problem.n_steps;
         let k_pen = if problem.request.penalty.is_active() {
             problem.request.penalty.window_steps(problem.dt_s)
@@ -942,7 +944,7 @@ impl Sqp {
         let mut kappa = 1.0f64;
         while iterations < self.settings.max_iter {
             if let Some(budget) = self.settings.time_budget {
-                if clock.elapsed() >= budget {
+                if clock.elapsed().saturating_sub(t_start) >= budget {
                     status = SqpStatus::TimeBudget;
                     break;
                 }
@@ -1080,7 +1082,7 @@ impl Sqp {
             iterations,
             kkt_residual: kkt,
             status,
-            solve_time: clock.elapsed(),
+            solve_time: clock.elapsed().saturating_sub(t_start),
             multipliers: mult,
         }
     }

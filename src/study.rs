@@ -393,9 +393,8 @@ impl Comparison {
         let model = problem.energy_model();
         let typical_energy = model.evaluate(&typical.profile);
         let typical_violation = problem.constraint_violation(&typical.profile);
-        let t0 = clock.elapsed();
         let plan = planner.plan_with_clock(&problem, clock);
-        let solve_time = plan.result.solve_time.saturating_sub(t0);
+        let solve_time = plan.result.solve_time;
         let violation = problem.constraint_violation(&plan.result.profile);
         Ok(Self {
             problem,
