@@ -179,9 +179,30 @@ impl Multipliers {
     }
 }
 
+/// One SQP iteration, as observed (returned in [`SqpResult::record`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IterationRecord {
+    /// Merit `φ` at the iterate, kJ.
+    pub merit_kj: f64,
+    /// Decrease predicted by the QP model, kJ.
+    pub predicted_kj: f64,
+    /// Actual decrease of the merit at the trial point, kJ.
+    pub actual_kj: f64,
+    /// Step length `‖d‖∞`, m/s.
+    pub step_mps: f64,
+    /// Trust-region radius, m/s.
+    pub radius_mps: f64,
+    /// KKT residual at the iterate.
+    pub kkt_residual: f64,
+    /// Whether the trial point was accepted.
+    pub accepted: bool,
+}
+
 /// An SQP result.
 #[derive(Debug, Clone)]
 pub struct SqpResult {
+    /// Every iteration that reached a trial step (for diagnostics and tests).
+    pub record: Vec<IterationRecord>,
     /// The profile (on the problem's grid).
     pub profile: SpeedProfile,
     /// Its energy by the energy model (total and per step).
@@ -939,6 +960,7 @@ impl Sqp {
         let mut kkt = f64::INFINITY;
         let mut iterations = 0;
         let mut need_hessian = true;
+        let mut record = Vec::new();
         // Weight of the negative-curvature correction (see `modified_ldl`), adapted to the
         // ratio of actual to predicted decrease.
         let mut kappa = 1.0f64;
@@ -955,6 +977,15 @@ impl Sqp {
             self.fill(problem, &v, &lin, radius, &mut ws);
             iterations += 1;
             let Some((x, z)) = self.solve_qp(&mut ws) else {
+                record.push(IterationRecord {
+                    merit_kj: phi,
+                    predicted_kj: f64::NAN,
+                    actual_kj: f64::NAN,
+                    step_mps: f64::NAN,
+                    radius_mps: radius,
+                    kkt_residual: f64::NAN,
+                    accepted: false,
+                });
                 if radius > 10.0 * self.settings.tr_min_mps {
                     radius *= 0.25;
                     need_hessian = false;
@@ -1043,6 +1074,15 @@ impl Sqp {
             let trial_phi = self.merit(&trial_lin);
             let ared = phi - trial_phi;
             let rho = ared / pred;
+            record.push(IterationRecord {
+                merit_kj: phi,
+                predicted_kj: pred,
+                actual_kj: ared,
+                step_mps: dnorm,
+                radius_mps: radius,
+                kkt_residual: kkt,
+                accepted: rho >= 1e-4,
+            });
             if rho >= 1e-4 {
                 v = trial;
                 lin = trial_lin;
@@ -1079,6 +1119,7 @@ impl Sqp {
         SqpResult {
             profile,
             energy,
+            record,
             iterations,
             kkt_residual: kkt,
             status,
