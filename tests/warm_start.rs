@@ -28,6 +28,20 @@ fn warm_replan_needs_far_fewer_iterations() {
             let cold2 = Planner::default().plan(&p2).result;
             let warm = planner.replan(&p2, &cold, shift, &NoClock).result;
             assert!(p2.constraint_violation(&warm.profile).is_feasible(1e-6));
+            // The trust region only ever accepts decreases of the merit.
+            let merits: Vec<f64> = warm.record.iter().map(|r| r.merit_kj).collect();
+            assert!(
+                merits.windows(2).all(|w| w[1] <= w[0] + 1e-12),
+                "{veh}/{map}: {merits:?}"
+            );
+            for (r, next) in warm.record.iter().zip(warm.record.iter().skip(1)) {
+                if r.accepted {
+                    assert!(
+                        (next.merit_kj - (r.merit_kj - r.actual_kj)).abs()
+                            < 1e-9 * r.merit_kj.abs().max(1.0)
+                    );
+                }
+            }
             eprintln!(
                 "{veh}/{map}: cold {} it {:.2} kJ, warm {} it {:.2} kJ",
                 cold2.iterations,
