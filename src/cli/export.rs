@@ -6,7 +6,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use serde::Serialize;
 use speed_advisor::energy::ROAD_LOAD_RAMP_MPS;
-use speed_advisor::map::{LossCoefficients, Powertrain, ETA_FLOOR};
+use speed_advisor::map::{linspace, LossCoefficients, Powertrain, ETA_FLOOR};
 use speed_advisor::problem::Problem;
 use speed_advisor::typical::TypicalProfile;
 use speed_advisor::vehicle::MotorLimits;
@@ -184,21 +184,6 @@ struct TypicalOut<'a> {
     energy: EnergySummary,
 }
 
-fn linspace(a: f64, b: f64, n: usize) -> Vec<f64> {
-    match n {
-        0 => Vec::new(),
-        1 => vec![a],
-        _ => (0..n)
-            .map(|i| {
-                if i == n - 1 {
-                    b
-                } else {
-                    a + (b - a) * i as f64 / (n - 1) as f64
-                }
-            })
-            .collect(),
-    }
-}
 
 /// Largest |bilinear(grid) − f| at the cell centres.
 fn bilinear_error(

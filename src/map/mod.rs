@@ -521,8 +521,8 @@ impl EfficiencyMap {
     }
 }
 
-/// `n` evenly spaced points from `a` to `b` (`[a]` for `n = 1`).
-fn linspace(a: f64, b: f64, n: usize) -> Vec<f64> {
+/// `n` evenly spaced points from `a` to `b` (`[a]` for `n = 1`; the last is exactly `b`).
+pub fn linspace(a: f64, b: f64, n: usize) -> Vec<f64> {
     match n {
         0 => Vec::new(),
         1 => vec![a],
