@@ -15,6 +15,7 @@
 //! [`study`] reproduces the paper's tables and [`report`] draws its figures. The planning
 //! code does no I/O and reads no clock: time comes in through [`sqp::Stopwatch`].
 #![warn(missing_docs)]
+pub mod advisor;
 pub mod cycle;
 pub mod dp;
 pub mod energy;

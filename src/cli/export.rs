@@ -184,7 +184,6 @@ struct TypicalOut<'a> {
     energy: EnergySummary,
 }
 
-
 /// Largest |bilinear(grid) − f| at the cell centres.
 fn bilinear_error(
     omega: &[f64],

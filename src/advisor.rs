@@ -1,0 +1,821 @@
+//! The receding-horizon advisor: a pure state machine fed messages and a clock.
+//!
+//! The node, the rosbag replay and the simulator all drive this one type. It never reads
+//! a clock (time comes in as `now_s` and through an injected [`Stopwatch`]), never does
+//! I/O, never panics on input, and never returns a non-finite number.
+//!
+//! # Segments
+//! A [`StopTarget`] with a new stop id starts a segment: the arrival time is
+//! `now + X / v_avg` (or the target's own arrival time when it gives one). Later targets
+//! with the same id refine the remaining distance. On each [`VehicleState`] (at most once
+//! per `replan_period_s`) the advisor re-plans from the current speed, the remaining
+//! distance `X_r = X_target − (odometer − odometer at the target)` and the remaining time
+//! `T_r = arrival − now`, warm-starting from the previous plan shifted by the elapsed time.
+//!
+//! **Re-plans are aligned to the planning grid.** The default re-plan period equals Δt,
+//! so when vehicle states arrive regularly the new grid is the old one shifted by one
+//! step and the warm start is exactly the tail of the previous plan: by Bellman's
+//! principle it is still optimal and the SQP confirms it in one QP. Measured on a 350 m,
+//! 7 m/s drive (vehicle type 1, map type 2, 10 Hz states, perfect following): re-planning
+//! every 0.2 s on a 0.5 s grid re-optimized the plan's slow first step each time and kept
+//! postponing the start — 370 kJ used against the first plan's 318 kJ — while re-planning
+//! every 0.5 s used 1 SQP iteration per re-plan and tracked the first plan.
+//!
+//! # Validation and fallbacks
+//! Every plan is validated (finite, within every constraint to 1e-6, at rest at the stop)
+//! before it leaves. If the solver fails, overruns or returns an invalid plan, the advice
+//! is the previous plan shifted (if it is still valid for the new request), else a
+//! feasible accelerate–cruise–brake profile, and its status says so.
+//!
+//! # Statuses
+//! See [`AdviceStatus`]: every abnormal input gets its own status and a one-line detail
+//! for the log.
+//!
+//! # No jitter
+//! The advised speed shown to the driver has a dead band: it changes only when the plan's
+//! speed one second ahead moves by more than `dead_band_mps` (default 0.3 m/s ≈ 1 km/h)
+//! from the speed currently shown. Small input noise therefore leaves it unchanged.
+
+use crate::cycle::DriveCycle;
+use crate::energy::TransientPenalty;
+use crate::map::Powertrain;
+use crate::planner::{feasible_seed, Planner};
+use crate::problem::{Grid, Problem, ProblemError, Request};
+use crate::profile::SpeedProfile;
+use crate::sqp::{SqpResult, SqpSettings, SqpStatus, Stopwatch};
+use crate::typical::TypicalProfile;
+use crate::vehicle::Vehicle;
+use std::time::Duration;
+
+/// The upcoming stop (mirrors `speed_advisor_msgs/StopTarget`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StopTarget {
+    /// Message time stamp, s.
+    pub stamp_s: f64,
+    /// Stop identifier; a new one starts a segment.
+    pub stop_id: u32,
+    /// Distance from the vehicle to the stop, m.
+    pub distance_m: f64,
+    /// Target average speed for the segment, m/s (≤ 0: use `arrival_time_s`).
+    pub avg_speed_mps: f64,
+    /// Target arrival time, s on the same clock as `stamp_s` (≤ 0 or NaN: use the speed).
+    pub arrival_time_s: f64,
+    /// Speed limit, m/s (≤ 0 or NaN: the configured default).
+    pub speed_limit_mps: f64,
+}
+
+/// The vehicle's state (mirrors `speed_advisor_msgs/VehicleState`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehicleState {
+    /// Message time stamp, s.
+    pub stamp_s: f64,
+    /// Speed, m/s.
+    pub speed_mps: f64,
+    /// Acceleration, m/s².
+    pub accel_mps2: f64,
+    /// Odometer, m.
+    pub odometer_m: f64,
+}
+
+/// Advisor settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AdvisorConfig {
+    /// Planning step Δt, s.
+    pub dt_s: f64,
+    /// Shortest time between two re-plans, s.
+    pub replan_period_s: f64,
+    /// Vehicle state older than this makes the advice stale, s.
+    pub stale_after_s: f64,
+    /// Speed limit when the target gives none, m/s.
+    pub default_speed_limit_mps: f64,
+    /// Transient penalty of the plans.
+    pub penalty: TransientPenalty,
+    /// SQP iteration limit of a warm re-plan.
+    pub warm_max_iterations: usize,
+    /// Wall-time budget of one plan (checked with the injected stopwatch).
+    pub time_budget: Option<Duration>,
+    /// Dead band of the advised speed, m/s.
+    pub dead_band_mps: f64,
+    /// Within this distance and below 0.5 m/s the vehicle has arrived, m.
+    pub arrival_tolerance_m: f64,
+    /// Beyond this distance past the stop the stop counts as passed, m.
+    pub passed_tolerance_m: f64,
+    /// An arrival up to this much later than the target is not reported as unreachable
+    /// (the optimal plan brakes at the limit at the end, so tracking errors of a few
+    /// centimetres make the exact target infeasible), s.
+    pub arrival_slack_s: f64,
+}
+
+impl Default for AdvisorConfig {
+    fn default() -> Self {
+        Self {
+            dt_s: 0.5,
+            replan_period_s: 0.5,
+            stale_after_s: 1.0,
+            default_speed_limit_mps: 20.0,
+            penalty: TransientPenalty::default(),
+            warm_max_iterations: 20,
+            time_budget: None,
+            dead_band_mps: 0.3,
+            arrival_tolerance_m: 2.0,
+            passed_tolerance_m: 5.0,
+            arrival_slack_s: 1.0,
+        }
+    }
+}
+
+/// Invalid advisor settings.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum AdvisorError {
+    /// A setting is non-finite or out of range.
+    #[error("advisor setting `{field}` = {value} is invalid: {reason}")]
+    InvalidSetting {
+        /// The setting.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+        /// What it must satisfy.
+        reason: &'static str,
+    },
+}
+
+/// What the advice is, or why there is none.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum AdviceStatus {
+    /// An optimal plan (the SQP converged).
+    Optimal,
+    /// A valid plan from an SQP that stopped early (iteration or time budget).
+    Converging,
+    /// The solver failed or overran: the previous plan, shifted.
+    FallbackPrevious,
+    /// The solver failed and no previous plan fits: an accelerate–cruise–brake profile.
+    FallbackDefault,
+    /// The target time cannot be met: the plan arrives as early as the limits allow.
+    Unreachable,
+    /// No stop target yet (or the segment ended).
+    NoTarget,
+    /// No vehicle state for longer than `stale_after_s`.
+    Stale,
+    /// An input had a non-finite or out-of-range field; it was ignored.
+    InvalidInput,
+    /// The vehicle is past the stop; the segment ended.
+    StopPassed,
+    /// Time went backwards (e.g. a looping bag); the segment was reset.
+    TimeWentBackwards,
+    /// The vehicle is at rest at the stop; the segment ended.
+    Arrived,
+}
+
+impl AdviceStatus {
+    /// Text for messages and logs.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            AdviceStatus::Optimal => "OPTIMAL",
+            AdviceStatus::Converging => "CONVERGING",
+            AdviceStatus::FallbackPrevious => "FALLBACK_PREVIOUS",
+            AdviceStatus::FallbackDefault => "FALLBACK_DEFAULT",
+            AdviceStatus::Unreachable => "UNREACHABLE",
+            AdviceStatus::NoTarget => "NO_TARGET",
+            AdviceStatus::Stale => "STALE",
+            AdviceStatus::InvalidInput => "INVALID_INPUT",
+            AdviceStatus::StopPassed => "STOP_PASSED",
+            AdviceStatus::TimeWentBackwards => "TIME_WENT_BACKWARDS",
+            AdviceStatus::Arrived => "ARRIVED",
+        }
+    }
+
+    /// True when the advice carries a plan the driver may follow.
+    pub fn has_plan(&self) -> bool {
+        matches!(
+            self,
+            AdviceStatus::Optimal
+                | AdviceStatus::Converging
+                | AdviceStatus::FallbackPrevious
+                | AdviceStatus::FallbackDefault
+                | AdviceStatus::Unreachable
+        )
+    }
+}
+
+/// One output of the advisor.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Advice {
+    /// Time of the advice (the `now_s` it was computed at), s.
+    pub stamp_s: f64,
+    /// The segment's stop id (0 without a segment).
+    pub stop_id: u32,
+    /// Status.
+    pub status: AdviceStatus,
+    /// One line for the log.
+    pub detail: String,
+    /// Step of the setpoints, s.
+    pub dt_s: f64,
+    /// Speed setpoints from now to the stop, m/s (empty without a plan).
+    pub speeds_mps: Vec<f64>,
+    /// Distance to go at each setpoint, m.
+    pub distances_to_go_m: Vec<f64>,
+    /// The advised speed now (dead-banded), m/s.
+    pub advised_speed_mps: f64,
+    /// Predicted battery energy from now to the stop, J.
+    pub predicted_energy_j: f64,
+    /// Battery energy used so far in the segment, J.
+    pub used_energy_j: f64,
+    /// The typical profile's energy for the whole segment, J.
+    pub typical_energy_j: f64,
+    /// SQP iterations of this plan.
+    pub iterations: usize,
+    /// Solve time of this plan (by the injected stopwatch).
+    pub solve_time: Duration,
+}
+
+impl Advice {
+    /// Expected saving of the whole segment against the typical profile, %.
+    pub fn saving_pct(&self) -> f64 {
+        if self.typical_energy_j > 0.0 {
+            100.0 * (1.0 - (self.used_energy_j + self.predicted_energy_j) / self.typical_energy_j)
+        } else {
+            0.0
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+struct Segment {
+    stop_id: u32,
+    arrival_s: f64,
+    /// Distance to the stop at the last target, and the odometer then.
+    target_distance_m: f64,
+    target_odometer_m: Option<f64>,
+    speed_limit_mps: f64,
+    typical_energy_j: f64,
+    used_energy_j: f64,
+    /// Previous plan and when it was made.
+    last: Option<(SqpResult, f64)>,
+    last_plan_s: f64,
+}
+
+/// The advisor.
+#[derive(Debug)]
+pub struct Advisor {
+    vehicle: Vehicle,
+    powertrain: Powertrain,
+    config: AdvisorConfig,
+    planner: Planner,
+    cycle: DriveCycle,
+    segment: Option<Segment>,
+    last_state: Option<(VehicleState, f64)>,
+    last_stamp_s: f64,
+    shown_speed_mps: f64,
+    stale_reported: bool,
+}
+
+fn check(
+    field: &'static str,
+    value: f64,
+    ok: bool,
+    reason: &'static str,
+) -> Result<(), AdvisorError> {
+    if value.is_finite() && ok {
+        Ok(())
+    } else {
+        Err(AdvisorError::InvalidSetting {
+            field,
+            value,
+            reason,
+        })
+    }
+}
+
+fn finite_or_zero(x: f64) -> f64 {
+    if x.is_finite() {
+        x
+    } else {
+        0.0
+    }
+}
+
+impl Advisor {
+    /// An advisor for a vehicle and powertrain.
+    pub fn new(
+        vehicle: Vehicle,
+        powertrain: Powertrain,
+        config: AdvisorConfig,
+    ) -> Result<Self, AdvisorError> {
+        let c = &config;
+        check(
+            "dt_s",
+            c.dt_s,
+            c.dt_s > 0.0 && c.dt_s <= 10.0,
+            "must be in (0, 10]",
+        )?;
+        check(
+            "replan_period_s",
+            c.replan_period_s,
+            c.replan_period_s >= 0.0,
+            "must be >= 0",
+        )?;
+        check(
+            "stale_after_s",
+            c.stale_after_s,
+            c.stale_after_s > 0.0,
+            "must be > 0",
+        )?;
+        check(
+            "default_speed_limit_mps",
+            c.default_speed_limit_mps,
+            c.default_speed_limit_mps > 0.0,
+            "must be > 0",
+        )?;
+        check(
+            "dead_band_mps",
+            c.dead_band_mps,
+            c.dead_band_mps >= 0.0,
+            "must be >= 0",
+        )?;
+        check(
+            "arrival_tolerance_m",
+            c.arrival_tolerance_m,
+            c.arrival_tolerance_m > 0.0,
+            "must be > 0",
+        )?;
+        check(
+            "arrival_slack_s",
+            c.arrival_slack_s,
+            c.arrival_slack_s >= 0.0,
+            "must be >= 0",
+        )?;
+        check(
+            "passed_tolerance_m",
+            c.passed_tolerance_m,
+            c.passed_tolerance_m > 0.0,
+            "must be > 0",
+        )?;
+        check(
+            "penalty.fraction",
+            c.penalty.fraction,
+            (0.0..=5.0).contains(&c.penalty.fraction),
+            "must be in [0, 5]",
+        )?;
+        Ok(Self {
+            vehicle,
+            powertrain,
+            config,
+            planner: Planner::default(),
+            cycle: DriveCycle::ftp75(),
+            segment: None,
+            last_state: None,
+            last_stamp_s: f64::NEG_INFINITY,
+            shown_speed_mps: 0.0,
+            stale_reported: false,
+        })
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &AdvisorConfig {
+        &self.config
+    }
+
+    /// The current segment's stop id, if any.
+    pub fn stop_id(&self) -> Option<u32> {
+        self.segment.as_ref().map(|s| s.stop_id)
+    }
+
+    fn status_only(&self, now_s: f64, status: AdviceStatus, detail: String) -> Advice {
+        let seg = self.segment.as_ref();
+        Advice {
+            stamp_s: finite_or_zero(now_s),
+            stop_id: seg.map_or(0, |s| s.stop_id),
+            status,
+            detail,
+            dt_s: self.config.dt_s,
+            speeds_mps: Vec::new(),
+            distances_to_go_m: Vec::new(),
+            advised_speed_mps: finite_or_zero(self.shown_speed_mps),
+            predicted_energy_j: 0.0,
+            used_energy_j: seg.map_or(0.0, |s| s.used_energy_j),
+            typical_energy_j: seg.map_or(0.0, |s| s.typical_energy_j),
+            iterations: 0,
+            solve_time: Duration::ZERO,
+        }
+    }
+
+    /// Checks a stamp against the last one; on time going backwards resets the segment.
+    fn check_time(&mut self, now_s: f64, stamp_s: f64) -> Option<Advice> {
+        if !now_s.is_finite() || !stamp_s.is_finite() {
+            return Some(self.status_only(
+                now_s,
+                AdviceStatus::InvalidInput,
+                format!("non-finite time: now {now_s}, stamp {stamp_s}"),
+            ));
+        }
+        if stamp_s + 1e-6 < self.last_stamp_s {
+            let detail = format!(
+                "time went backwards from {:.3} s to {stamp_s:.3} s: segment reset",
+                self.last_stamp_s
+            );
+            self.segment = None;
+            self.last_state = None;
+            self.last_stamp_s = stamp_s;
+            return Some(self.status_only(now_s, AdviceStatus::TimeWentBackwards, detail));
+        }
+        self.last_stamp_s = stamp_s;
+        None
+    }
+
+    /// Feeds a stop target received at `now_s`. Returns advice when it changes anything
+    /// the driver sees (a new plan, or a status).
+    pub fn on_stop_target(
+        &mut self,
+        now_s: f64,
+        msg: &StopTarget,
+        clock: &dyn Stopwatch,
+    ) -> Option<Advice> {
+        if let Some(a) = self.check_time(now_s, msg.stamp_s) {
+            return Some(a);
+        }
+        if !msg.distance_m.is_finite() || msg.distance_m < 0.0 {
+            return Some(self.status_only(
+                now_s,
+                AdviceStatus::InvalidInput,
+                format!(
+                    "StopTarget.distance_m = {} must be finite and >= 0",
+                    msg.distance_m
+                ),
+            ));
+        }
+        let has_speed = msg.avg_speed_mps.is_finite() && msg.avg_speed_mps > 0.0;
+        let has_arrival = msg.arrival_time_s.is_finite() && msg.arrival_time_s > 0.0;
+        if !has_speed && !has_arrival {
+            return Some(self.status_only(
+                now_s,
+                AdviceStatus::InvalidInput,
+                format!(
+                    "StopTarget needs avg_speed_mps > 0 or arrival_time_s > 0 (got {}, {})",
+                    msg.avg_speed_mps, msg.arrival_time_s
+                ),
+            ));
+        }
+        if msg.avg_speed_mps.is_nan() || msg.avg_speed_mps.is_infinite() {
+            return Some(self.status_only(
+                now_s,
+                AdviceStatus::InvalidInput,
+                format!(
+                    "StopTarget.avg_speed_mps = {} is not finite",
+                    msg.avg_speed_mps
+                ),
+            ));
+        }
+        let limit = if msg.speed_limit_mps.is_finite() && msg.speed_limit_mps > 0.0 {
+            msg.speed_limit_mps
+        } else {
+            self.config.default_speed_limit_mps
+        };
+        let odometer = self.last_state.map(|(s, _)| s.odometer_m);
+        match self.segment.as_mut() {
+            Some(seg) if seg.stop_id == msg.stop_id => {
+                seg.target_distance_m = msg.distance_m;
+                seg.target_odometer_m = odometer;
+                seg.speed_limit_mps = limit;
+                None
+            }
+            _ => {
+                let arrival_s = if has_arrival {
+                    msg.arrival_time_s
+                } else {
+                    now_s + msg.distance_m / msg.avg_speed_mps
+                };
+                let avg = msg.distance_m / (arrival_s - now_s).max(1e-3);
+                let typical_energy_j = self.typical_energy(msg.distance_m, avg, limit);
+                self.segment = Some(Segment {
+                    stop_id: msg.stop_id,
+                    arrival_s,
+                    target_distance_m: msg.distance_m,
+                    target_odometer_m: odometer,
+                    speed_limit_mps: limit,
+                    typical_energy_j,
+                    used_energy_j: 0.0,
+                    last: None,
+                    last_plan_s: f64::NEG_INFINITY,
+                });
+                self.shown_speed_mps = self.last_state.map_or(0.0, |(s, _)| s.speed_mps);
+                // Plan at once if the vehicle's state is known.
+                self.last_state.map(|(_, _)| self.replan(now_s, clock))
+            }
+        }
+    }
+
+    fn typical_energy(&self, distance_m: f64, avg_speed_mps: f64, limit: f64) -> f64 {
+        let n = ((distance_m / avg_speed_mps / self.config.dt_s).round() as usize).max(2);
+        let Ok(t) = TypicalProfile::build(
+            &self.cycle,
+            distance_m.max(1.0),
+            avg_speed_mps.clamp(0.1, limit),
+            n,
+        ) else {
+            return 0.0;
+        };
+        let model = crate::energy::EnergyModel {
+            penalty: self.config.penalty,
+            ..crate::energy::EnergyModel::new(&self.vehicle, &self.powertrain)
+        };
+        finite_or_zero(model.evaluate(&t.profile).total_j)
+    }
+
+    /// Feeds a vehicle state received at `now_s`. Re-plans (rate-limited) and returns the
+    /// advice, or a status.
+    pub fn on_vehicle_state(
+        &mut self,
+        now_s: f64,
+        msg: &VehicleState,
+        clock: &dyn Stopwatch,
+    ) -> Option<Advice> {
+        if let Some(a) = self.check_time(now_s, msg.stamp_s) {
+            return Some(a);
+        }
+        for (field, v) in [
+            ("speed_mps", msg.speed_mps),
+            ("accel_mps2", msg.accel_mps2),
+            ("odometer_m", msg.odometer_m),
+        ] {
+            if !v.is_finite() {
+                return Some(self.status_only(
+                    now_s,
+                    AdviceStatus::InvalidInput,
+                    format!("VehicleState.{field} = {v} is not finite"),
+                ));
+            }
+        }
+        if msg.speed_mps < -0.5 || msg.speed_mps > 100.0 {
+            return Some(self.status_only(
+                now_s,
+                AdviceStatus::InvalidInput,
+                format!(
+                    "VehicleState.speed_mps = {} is outside [0, 100]",
+                    msg.speed_mps
+                ),
+            ));
+        }
+        let state = VehicleState {
+            speed_mps: msg.speed_mps.max(0.0),
+            ..*msg
+        };
+        // Energy used since the previous state, by the same energy model.
+        if let (Some((prev, prev_now)), Some(seg)) = (self.last_state, self.segment.as_mut()) {
+            let dt = now_s - prev_now;
+            if dt > 0.0 && dt < 5.0 {
+                let model = crate::energy::EnergyModel::new(&self.vehicle, &self.powertrain);
+                let e = model
+                    .evaluate(&SpeedProfile::new(
+                        dt,
+                        vec![prev.speed_mps, state.speed_mps],
+                    ))
+                    .total_j;
+                seg.used_energy_j += finite_or_zero(e);
+            }
+        }
+        self.last_state = Some((state, now_s));
+        self.stale_reported = false;
+        let seg = self.segment.as_mut()?;
+        if seg.target_odometer_m.is_none() {
+            seg.target_odometer_m = Some(state.odometer_m);
+        }
+        if now_s - seg.last_plan_s < self.config.replan_period_s {
+            return None;
+        }
+        Some(self.replan(now_s, clock))
+    }
+
+    /// Call periodically: reports `Stale` once when the vehicle state is older than
+    /// `stale_after_s`.
+    pub fn on_tick(&mut self, now_s: f64) -> Option<Advice> {
+        let seg_active = self.segment.is_some();
+        let (_, last_now) = self.last_state?;
+        if seg_active && !self.stale_reported && now_s - last_now > self.config.stale_after_s {
+            self.stale_reported = true;
+            return Some(self.status_only(
+                now_s,
+                AdviceStatus::Stale,
+                format!("no VehicleState for {:.2} s", now_s - last_now),
+            ));
+        }
+        None
+    }
+
+    fn replan(&mut self, now_s: f64, clock: &dyn Stopwatch) -> Advice {
+        let Some((state, _)) = self.last_state else {
+            return self.status_only(now_s, AdviceStatus::NoTarget, "no vehicle state yet".into());
+        };
+        let Some(seg) = self.segment.as_ref() else {
+            return self.status_only(now_s, AdviceStatus::NoTarget, "no stop target".into());
+        };
+        let travelled = state.odometer_m - seg.target_odometer_m.unwrap_or(state.odometer_m);
+        let x_r = seg.target_distance_m - travelled;
+        if x_r < -self.config.passed_tolerance_m {
+            let detail = format!(
+                "stop {} passed by {:.1} m: segment ended",
+                seg.stop_id, -x_r
+            );
+            let a = self.status_only(now_s, AdviceStatus::StopPassed, detail);
+            self.segment = None;
+            return a;
+        }
+        if x_r <= self.config.arrival_tolerance_m && state.speed_mps < 0.5 {
+            let detail = format!(
+                "arrived at stop {} ({:.1} m to go)",
+                seg.stop_id,
+                x_r.max(0.0)
+            );
+            let a = self.status_only(now_s, AdviceStatus::Arrived, detail);
+            self.segment = None;
+            return a;
+        }
+        let x_r = x_r.max(0.1);
+        let t_r = seg.arrival_s - now_s;
+        let v0 = state
+            .speed_mps
+            .min(seg.speed_limit_mps.min(self.vehicle.top_speed_mps()));
+        // Late or nearly so: leave at least the time to brake to rest, plus two steps.
+        let t_brake = v0 / self.vehicle.max_decel_mps2 + 2.0 * self.config.dt_s;
+        let mut request = Request {
+            distance_m: x_r,
+            duration_s: t_r.max(t_brake),
+            v0_mps: v0,
+            v_max_mps: seg.speed_limit_mps,
+            grid: Grid::Step(self.config.dt_s),
+            grade_rad: 0.0,
+            penalty: self.config.penalty,
+            initial_torque_nm: 0.0,
+        };
+        let mut status = AdviceStatus::Optimal;
+        let mut detail = String::new();
+        let problem = match Problem::new(
+            self.vehicle.clone(),
+            self.powertrain.clone(),
+            request.clone(),
+        ) {
+            Ok(p) => Some(p),
+            Err(ProblemError::TooFast {
+                max_avg_speed_mps, ..
+            }) => {
+                request.duration_s = x_r / (0.97 * max_avg_speed_mps);
+                let late = request.duration_s - t_r;
+                if late > self.config.arrival_slack_s {
+                    status = AdviceStatus::Unreachable;
+                    detail = format!(
+                        "cannot reach stop {} in {:.1} s; arriving in {:.1} s instead",
+                        seg.stop_id, t_r, request.duration_s
+                    );
+                } else {
+                    detail =
+                        format!("arrival {late:.2} s later than the target (within the slack)");
+                }
+                Problem::new(
+                    self.vehicle.clone(),
+                    self.powertrain.clone(),
+                    request.clone(),
+                )
+                .ok()
+            }
+            Err(e) => {
+                status = AdviceStatus::Unreachable;
+                detail = e.to_string();
+                None
+            }
+        };
+        let Some(problem) = problem else {
+            // The stop is closer than the braking distance: brake as hard as allowed.
+            let d = self.vehicle.max_decel_mps2 * self.config.dt_s;
+            let mut speeds = vec![v0];
+            while let Some(&v) = speeds.last() {
+                if v <= 0.0 {
+                    break;
+                }
+                speeds.push((v - d).max(0.0));
+            }
+            let profile = SpeedProfile::new(self.config.dt_s, speeds);
+            let overshoot = profile.distance_m() - x_r;
+            let mut a = self.status_only(
+                now_s,
+                AdviceStatus::Unreachable,
+                format!("{detail}; braking at d_max, {overshoot:.1} m past the stop"),
+            );
+            a.distances_to_go_m = profile
+                .cumulative_distance_m()
+                .iter()
+                .map(|c| (x_r - c).max(0.0))
+                .collect();
+            a.speeds_mps = profile.speeds_mps;
+            a.advised_speed_mps = a.speeds_mps.get(2).copied().unwrap_or(0.0);
+            self.shown_speed_mps = a.advised_speed_mps;
+            return a;
+        };
+        // Plan: warm from the previous plan when there is one.
+        let settings = self.planner.settings_mut();
+        settings.time_budget = self.config.time_budget;
+        let prev = seg.last.clone();
+        let plan = match &prev {
+            Some((result, at)) => {
+                settings.max_iter = self.config.warm_max_iterations;
+                self.planner
+                    .replan(&problem, result, (now_s - at).max(0.0), clock)
+            }
+            None => {
+                settings.max_iter = SqpSettings::default().max_iter;
+                self.planner.plan_with_clock(&problem, clock)
+            }
+        };
+        let result = plan.result;
+        let valid = |p: &SpeedProfile| {
+            p.speeds_mps.iter().all(|v| v.is_finite())
+                && problem.constraint_violation(p).is_feasible(1e-6)
+        };
+        let mut chosen = if valid(&result.profile) && result.status != SqpStatus::QpFailed {
+            if status == AdviceStatus::Optimal && result.status != SqpStatus::Solved {
+                status = AdviceStatus::Converging;
+                detail = format!("SQP stopped: {}", result.status.as_str());
+            }
+            Some(result.clone())
+        } else {
+            None
+        };
+        if chosen.is_none() {
+            // Fallback 1: the previous plan shifted onto the new grid.
+            if let Some((prev_result, at)) = &prev {
+                let shift = (now_s - at).max(0.0);
+                let n = problem.n_steps;
+                let mut speeds: Vec<f64> = (0..=n)
+                    .map(|k| {
+                        prev_result
+                            .profile
+                            .speed_at(shift + k as f64 * problem.dt_s)
+                    })
+                    .collect();
+                speeds[0] = problem.v0_mps();
+                speeds[n] = 0.0;
+                if let Some(p) =
+                    crate::sqp::project(&problem, &SpeedProfile::new(problem.dt_s, speeds))
+                {
+                    if valid(&p) {
+                        status = AdviceStatus::FallbackPrevious;
+                        detail =
+                            format!("solver {}: previous plan shifted", result.status.as_str());
+                        chosen = Some(SqpResult {
+                            energy: problem.energy_model().evaluate(&p),
+                            profile: p,
+                            ..result.clone()
+                        });
+                    }
+                }
+            }
+        }
+        let chosen = chosen.unwrap_or_else(|| {
+            status = AdviceStatus::FallbackDefault;
+            detail = format!(
+                "solver {}: accelerate-cruise-brake profile",
+                result.status.as_str()
+            );
+            let p = feasible_seed(&problem);
+            SqpResult {
+                energy: problem.energy_model().evaluate(&p),
+                profile: p,
+                ..result.clone()
+            }
+        });
+        // Dead-banded advised speed: the plan's speed one second ahead.
+        let ahead = chosen.profile.speed_at(1.0_f64.min(problem.duration_s()));
+        if (ahead - self.shown_speed_mps).abs() > self.config.dead_band_mps || ahead < 0.05 {
+            self.shown_speed_mps = ahead;
+        }
+        let cum = chosen.profile.cumulative_distance_m();
+        let advice = Advice {
+            stamp_s: now_s,
+            stop_id: seg.stop_id,
+            status,
+            detail,
+            dt_s: problem.dt_s,
+            speeds_mps: chosen
+                .profile
+                .speeds_mps
+                .iter()
+                .map(|&v| finite_or_zero(v))
+                .collect(),
+            distances_to_go_m: cum
+                .iter()
+                .map(|&c| finite_or_zero((x_r - c).max(0.0)))
+                .collect(),
+            advised_speed_mps: finite_or_zero(self.shown_speed_mps),
+            predicted_energy_j: finite_or_zero(chosen.energy.total_j),
+            used_energy_j: seg.used_energy_j,
+            typical_energy_j: seg.typical_energy_j,
+            iterations: result.iterations,
+            solve_time: result.solve_time,
+        };
+        if let Some(seg) = self.segment.as_mut() {
+            seg.last = Some((chosen, now_s));
+            seg.last_plan_s = now_s;
+        }
+        advice
+    }
+}

@@ -1,0 +1,258 @@
+//! The receding-horizon advisor through its public API: closed-loop drives, the first
+//! plan against a direct solve, every bad input's status, recovery, and no jitter.
+
+use speed_advisor::advisor::{
+    Advice, AdviceStatus, Advisor, AdvisorConfig, StopTarget, VehicleState,
+};
+use speed_advisor::map::Powertrain;
+use speed_advisor::planner::Planner;
+use speed_advisor::problem::{Problem, Request};
+use speed_advisor::sqp::NoClock;
+use speed_advisor::Vehicle;
+
+fn advisor(map: &str) -> Advisor {
+    let car = Vehicle::load("type1").unwrap();
+    let pt = Powertrain::load(map, &car.motor).unwrap();
+    Advisor::new(car, pt, AdvisorConfig::default()).unwrap()
+}
+
+fn target(stamp: f64, id: u32, distance: f64, avg: f64) -> StopTarget {
+    StopTarget {
+        stamp_s: stamp,
+        stop_id: id,
+        distance_m: distance,
+        avg_speed_mps: avg,
+        arrival_time_s: 0.0,
+        speed_limit_mps: 20.0,
+    }
+}
+
+fn state(stamp: f64, v: f64, odo: f64) -> VehicleState {
+    VehicleState {
+        stamp_s: stamp,
+        speed_mps: v,
+        accel_mps2: 0.0,
+        odometer_m: odo,
+    }
+}
+
+fn assert_finite(a: &Advice) {
+    assert!(
+        a.advised_speed_mps.is_finite()
+            && a.predicted_energy_j.is_finite()
+            && a.used_energy_j.is_finite()
+    );
+    assert!(
+        a.speeds_mps
+            .iter()
+            .chain(&a.distances_to_go_m)
+            .all(|x| x.is_finite()),
+        "{a:?}"
+    );
+}
+
+/// Drives a stop-to-stop segment following the advice exactly (10 Hz states); returns
+/// the arrival time and every advice.
+fn drive(adv: &mut Advisor, distance: f64, avg: f64, noise: f64) -> (Option<f64>, Vec<Advice>) {
+    let mut out = Vec::new();
+    let (mut v, mut odo) = (0.0f64, 0.0f64);
+    let _ = adv.on_vehicle_state(0.0, &state(0.0, 0.0, 0.0), &NoClock);
+    if let Some(a) = adv.on_stop_target(0.0, &target(0.0, 7, distance, avg), &NoClock) {
+        out.push(a);
+    }
+    let mut plan: Option<Advice> = out.last().cloned();
+    let dt = 0.1;
+    for k in 1..=((distance / avg) * 10.0 * 1.5) as usize {
+        let t = k as f64 * dt;
+        let next = match &plan {
+            Some(p) if !p.speeds_mps.is_empty() => {
+                let prof = speed_advisor::SpeedProfile::new(p.dt_s, p.speeds_mps.clone());
+                prof.speed_at(t - p.stamp_s)
+            }
+            _ => v,
+        };
+        odo += 0.5 * (v + next) * dt;
+        v = next;
+        let wobble = noise * ((k as f64) * 1.7).sin();
+        if let Some(a) = adv.on_vehicle_state(t, &state(t, (v + wobble).max(0.0), odo), &NoClock) {
+            assert_finite(&a);
+            if a.status == AdviceStatus::Arrived {
+                out.push(a);
+                return (Some(t), out);
+            }
+            if a.status.has_plan() {
+                plan = Some(a.clone());
+            }
+            out.push(a);
+        }
+    }
+    (None, out)
+}
+
+#[test]
+fn closed_loop_drive_arrives_on_time() {
+    for map in ["type2", "type4", "loss-leaf"] {
+        let mut adv = advisor(map);
+        let (arrival, out) = drive(&mut adv, 350.0, 7.0, 0.0);
+        let arrival =
+            arrival.unwrap_or_else(|| panic!("{map}: never arrived; last {:?}", out.last()));
+        assert!(
+            (arrival - 50.0).abs() <= 1.0,
+            "{map}: arrived at {arrival} s, target 50 s"
+        );
+        assert!(
+            out.iter().filter(|a| a.status.has_plan()).count() > 50,
+            "{map}: re-plans"
+        );
+        let bad: Vec<_> = out
+            .iter()
+            .filter(|a| {
+                !matches!(
+                    a.status,
+                    AdviceStatus::Optimal | AdviceStatus::Converging | AdviceStatus::Arrived
+                )
+            })
+            .collect();
+        assert!(
+            bad.is_empty(),
+            "{map}: {:?}",
+            bad.iter()
+                .map(|a| (a.stamp_s, a.status, &a.detail))
+                .collect::<Vec<_>>()
+        );
+        // Energy used plus predicted stays close to the first plan's prediction.
+        let used = out.last().unwrap().used_energy_j;
+        let first = out[0].predicted_energy_j;
+        assert!(
+            (used - first).abs() < 0.03 * first,
+            "{map}: used {used} J, first plan {first} J"
+        );
+        // Grid-aligned re-plans are time-consistent: the warm start is already optimal.
+        let its: Vec<usize> = out
+            .iter()
+            .filter(|a| a.status.has_plan())
+            .skip(1)
+            .map(|a| a.iterations)
+            .collect();
+        let mut sorted = its.clone();
+        sorted.sort();
+        assert!(
+            sorted[sorted.len() / 2] <= 2,
+            "{map}: median warm iterations {its:?}"
+        );
+    }
+}
+
+#[test]
+fn first_plan_matches_a_direct_solve() {
+    let mut adv = advisor("type2");
+    let _ = adv.on_vehicle_state(0.0, &state(0.0, 0.0, 0.0), &NoClock);
+    let a = adv
+        .on_stop_target(0.0, &target(0.0, 1, 350.0, 7.0), &NoClock)
+        .expect("plans at once");
+    let car = Vehicle::load("type1").unwrap();
+    let pt = Powertrain::load("type2", &car.motor).unwrap();
+    let p = Problem::new(car, pt, Request::stop_to_stop(350.0, 7.0)).unwrap();
+    let direct = Planner::default().plan(&p).result.energy.total_j;
+    assert!(
+        (a.predicted_energy_j - direct).abs() <= 0.01 * direct,
+        "{} vs {direct}",
+        a.predicted_energy_j
+    );
+    assert!(a.typical_energy_j > a.predicted_energy_j);
+}
+
+#[test]
+fn bad_inputs_get_their_status_and_the_advisor_recovers() {
+    let mut adv = advisor("type2");
+    let c = &NoClock;
+    // No target yet: states alone give no advice.
+    assert!(adv
+        .on_vehicle_state(0.0, &state(0.0, 0.0, 0.0), c)
+        .is_none());
+    let first = adv
+        .on_stop_target(0.0, &target(0.0, 1, 350.0, 7.0), c)
+        .unwrap();
+    assert_eq!(first.status, AdviceStatus::Optimal);
+    // NaN speed, infinite odometer: ignored with a status naming the field.
+    let a = adv
+        .on_vehicle_state(0.5, &state(0.5, f64::NAN, 0.0), c)
+        .unwrap();
+    assert_eq!(a.status, AdviceStatus::InvalidInput);
+    assert!(a.detail.contains("speed_mps"), "{}", a.detail);
+    let a = adv
+        .on_vehicle_state(0.6, &state(0.6, 1.0, f64::INFINITY), c)
+        .unwrap();
+    assert!(a.detail.contains("odometer_m"), "{}", a.detail);
+    assert_finite(&a);
+    // Negative distance and missing speed and arrival.
+    let a = adv
+        .on_stop_target(0.7, &target(0.7, 1, -3.0, 7.0), c)
+        .unwrap();
+    assert_eq!(a.status, AdviceStatus::InvalidInput);
+    assert!(a.detail.contains("distance_m"));
+    let a = adv
+        .on_stop_target(0.7, &target(0.7, 1, 300.0, 0.0), c)
+        .unwrap();
+    assert_eq!(a.status, AdviceStatus::InvalidInput);
+    // The segment survived: a valid state re-plans.
+    let a = adv.on_vehicle_state(1.0, &state(1.0, 2.0, 1.0), c).unwrap();
+    assert!(a.status.has_plan(), "{a:?}");
+    // Stale: no state for more than 1 s.
+    assert_eq!(adv.on_tick(2.5).unwrap().status, AdviceStatus::Stale);
+    assert!(adv.on_tick(2.6).is_none(), "reported once");
+    let a = adv.on_vehicle_state(2.7, &state(2.7, 3.0, 4.0), c).unwrap();
+    assert!(a.status.has_plan(), "recovers: {a:?}");
+    // Time going backwards resets the segment.
+    let a = adv.on_vehicle_state(1.5, &state(1.5, 3.0, 4.0), c).unwrap();
+    assert_eq!(a.status, AdviceStatus::TimeWentBackwards);
+    assert_eq!(adv.stop_id(), None);
+    // A new target restarts (once a state is known again); the stop then passed by
+    // 10 m ends the segment.
+    assert!(
+        adv.on_stop_target(2.8, &target(2.8, 2, 100.0, 5.0), c)
+            .is_none(),
+        "waits for a state"
+    );
+    let a = adv.on_vehicle_state(3.0, &state(3.0, 3.0, 4.0), c).unwrap();
+    assert!(a.status.has_plan());
+    let a = adv
+        .on_vehicle_state(3.5, &state(3.5, 3.0, 4.0 + 110.0), c)
+        .unwrap();
+    assert_eq!(a.status, AdviceStatus::StopPassed);
+    assert_eq!(adv.stop_id(), None);
+    // Unreachable: 350 m at 25 m/s average; the plan arrives as early as it can.
+    let a = adv
+        .on_stop_target(4.0, &target(4.0, 3, 350.0, 25.0), c)
+        .unwrap();
+    assert_eq!(a.status, AdviceStatus::Unreachable);
+    assert!(
+        !a.speeds_mps.is_empty() && a.detail.contains("cannot reach"),
+        "{a:?}"
+    );
+    assert_finite(&a);
+}
+
+#[test]
+fn small_input_noise_does_not_make_the_advice_jump() {
+    let mut adv = advisor("type2");
+    let (_, out) = drive(&mut adv, 350.0, 7.0, 0.05);
+    let shown: Vec<f64> = out
+        .iter()
+        .filter(|a| a.status.has_plan())
+        .map(|a| a.advised_speed_mps)
+        .collect();
+    // Consecutive advised speeds either stay put or move by more than the dead band
+    // (a real change of plan), never by a noise-sized step.
+    let jitter = shown
+        .windows(2)
+        .filter(|w| (w[1] - w[0]).abs() > 0.0 && (w[1] - w[0]).abs() < 0.1)
+        .count();
+    assert_eq!(jitter, 0, "{shown:?}");
+    let changes = shown.windows(2).filter(|w| w[1] != w[0]).count();
+    assert!(
+        changes < shown.len() / 2,
+        "{changes} changes in {} advices",
+        shown.len()
+    );
+}
