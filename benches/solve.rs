@@ -1,6 +1,7 @@
 //! Cold and warm solves at N = 100 and N = 300 on every map (vehicle type 1, 350 m at
 //! 7 m/s). Cold: the full planner (DP seeds + SQP). Warm: re-planning after a 0.1 s
-//! shift from the previous plan.
+//! shift from the previous plan. Warm-aligned: re-planning one step later on the same
+//! grid, as the advisor does.
 //!
 //! Run: `cargo bench --bench solve` (criterion; medians in target/criterion).
 
@@ -27,6 +28,16 @@ fn problem(map: &str, n: usize) -> Problem {
     let car = Vehicle::load("type1").unwrap();
     let pt = Powertrain::load(map, &car.motor).unwrap();
     Problem::new(car, pt, Request::stop_to_stop(350.0, 7.0).with_steps(n)).unwrap()
+}
+
+/// The problem one step later on the same grid (the advisor's grid-aligned re-plan).
+fn one_step_later(p: &Problem, plan: &speed_advisor::SpeedProfile) -> Problem {
+    let mut req = p.request.clone();
+    req.distance_m -= plan.cumulative_distance_m()[1];
+    req.duration_s -= p.dt_s;
+    req.v0_mps = plan.speeds_mps[1];
+    req.grid = Grid::Steps(p.n_steps - 1);
+    Problem::new(p.vehicle.clone(), p.powertrain.clone(), req).unwrap()
 }
 
 /// The problem 0.1 s later, with the vehicle having followed `plan`.
@@ -61,6 +72,19 @@ fn bench(c: &mut Criterion) {
                     black_box(
                         planner
                             .replan(p2, &prev, 0.1, &NoClock)
+                            .result
+                            .energy
+                            .total_j,
+                    )
+                })
+            });
+            let p3 = one_step_later(&p, &prev.profile);
+            let dt = p.dt_s;
+            group.bench_with_input(BenchmarkId::new("warm-aligned", map), &p3, |b, p3| {
+                b.iter(|| {
+                    black_box(
+                        planner
+                            .replan(p3, &prev, dt, &NoClock)
                             .result
                             .energy
                             .total_j,
