@@ -20,6 +20,7 @@ pub mod cycle;
 pub mod dp;
 pub mod energy;
 pub mod map;
+pub mod msgs;
 pub mod planner;
 pub mod problem;
 pub mod profile;

@@ -1,0 +1,304 @@
+//! Rust mirrors of the ROS 2 messages in `msg/` (`speed_advisor_msgs`) and of the few
+//! standard messages the node uses, field for field, in `.msg` order, so that serde's
+//! CDR encoding is the ROS 2 wire layout. Plain data: no DDS here.
+//!
+//! Each type lists its `.msg` fields in [`RosMessage::FIELDS`]; a test parses the files
+//! in `msg/msg/` and checks that they and these types agree.
+
+use crate::advisor::{self, Advice};
+use serde::{Deserialize, Serialize};
+
+/// A ROS message type: its full name and its fields as `(ROS type, name)` in order.
+pub trait RosMessage {
+    /// `pkg/msg/Type`.
+    const NAME: &'static str;
+    /// Fields in `.msg` order.
+    const FIELDS: &'static [(&'static str, &'static str)];
+}
+
+/// `builtin_interfaces/Time`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Time {
+    /// Seconds.
+    pub sec: i32,
+    /// Nanoseconds, `< 1e9`.
+    pub nanosec: u32,
+}
+
+impl Time {
+    /// Seconds as `f64`.
+    pub fn as_secs_f64(&self) -> f64 {
+        f64::from(self.sec) + f64::from(self.nanosec) * 1e-9
+    }
+
+    /// From seconds (clamped to the representable range; NaN → 0).
+    pub fn from_secs_f64(t: f64) -> Self {
+        if !t.is_finite() {
+            return Time::default();
+        }
+        let t = t.clamp(f64::from(i32::MIN), f64::from(i32::MAX));
+        let sec = t.floor();
+        let nanosec = (((t - sec) * 1e9).round() as u32).min(999_999_999);
+        Time {
+            sec: sec as i32,
+            nanosec,
+        }
+    }
+
+    /// True for the zero time (used as "not given").
+    pub fn is_zero(&self) -> bool {
+        self.sec == 0 && self.nanosec == 0
+    }
+}
+
+impl RosMessage for Time {
+    const NAME: &'static str = "builtin_interfaces/msg/Time";
+    const FIELDS: &'static [(&'static str, &'static str)] =
+        &[("int32", "sec"), ("uint32", "nanosec")];
+}
+
+/// `std_msgs/Header`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Header {
+    /// Time stamp.
+    pub stamp: Time,
+    /// Frame id.
+    pub frame_id: String,
+}
+
+impl RosMessage for Header {
+    const NAME: &'static str = "std_msgs/msg/Header";
+    const FIELDS: &'static [(&'static str, &'static str)] =
+        &[("builtin_interfaces/Time", "stamp"), ("string", "frame_id")];
+}
+
+/// `speed_advisor_msgs/StopTarget`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct StopTarget {
+    /// Header.
+    pub header: Header,
+    /// Stop id.
+    pub stop_id: u32,
+    /// Distance to the stop, m.
+    pub distance_m: f64,
+    /// Target average speed, m/s.
+    pub avg_speed_mps: f64,
+    /// Target arrival time (zero: not given).
+    pub arrival_time: Time,
+    /// Speed limit, m/s.
+    pub speed_limit_mps: f64,
+}
+
+impl RosMessage for StopTarget {
+    const NAME: &'static str = "speed_advisor_msgs/msg/StopTarget";
+    const FIELDS: &'static [(&'static str, &'static str)] = &[
+        ("std_msgs/Header", "header"),
+        ("uint32", "stop_id"),
+        ("float64", "distance_m"),
+        ("float64", "avg_speed_mps"),
+        ("builtin_interfaces/Time", "arrival_time"),
+        ("float64", "speed_limit_mps"),
+    ];
+}
+
+/// `speed_advisor_msgs/VehicleState`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct VehicleState {
+    /// Header.
+    pub header: Header,
+    /// Speed, m/s.
+    pub speed_mps: f64,
+    /// Acceleration, m/s².
+    pub accel_mps2: f64,
+    /// Odometer, m.
+    pub odometer_m: f64,
+}
+
+impl RosMessage for VehicleState {
+    const NAME: &'static str = "speed_advisor_msgs/msg/VehicleState";
+    const FIELDS: &'static [(&'static str, &'static str)] = &[
+        ("std_msgs/Header", "header"),
+        ("float64", "speed_mps"),
+        ("float64", "accel_mps2"),
+        ("float64", "odometer_m"),
+    ];
+}
+
+/// `speed_advisor_msgs/SpeedProfile`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct SpeedProfile {
+    /// Header.
+    pub header: Header,
+    /// Stop id.
+    pub stop_id: u32,
+    /// Step between setpoints, s.
+    pub dt_s: f64,
+    /// Speed setpoints, m/s.
+    pub speeds_mps: Vec<f64>,
+    /// Distances to go, m.
+    pub distances_to_go_m: Vec<f64>,
+    /// Advised speed now, m/s.
+    pub advised_speed_mps: f64,
+    /// Predicted battery energy to the stop, J.
+    pub predicted_energy_j: f64,
+    /// Typical profile's energy, J.
+    pub typical_energy_j: f64,
+    /// Status (see the `.msg` file).
+    pub status: String,
+    /// One-line detail.
+    pub detail: String,
+    /// SQP iterations.
+    pub iterations: u32,
+    /// Solve time, s.
+    pub solve_time_s: f64,
+}
+
+impl RosMessage for SpeedProfile {
+    const NAME: &'static str = "speed_advisor_msgs/msg/SpeedProfile";
+    const FIELDS: &'static [(&'static str, &'static str)] = &[
+        ("std_msgs/Header", "header"),
+        ("uint32", "stop_id"),
+        ("float64", "dt_s"),
+        ("float64[]", "speeds_mps"),
+        ("float64[]", "distances_to_go_m"),
+        ("float64", "advised_speed_mps"),
+        ("float64", "predicted_energy_j"),
+        ("float64", "typical_energy_j"),
+        ("string", "status"),
+        ("string", "detail"),
+        ("uint32", "iterations"),
+        ("float64", "solve_time_s"),
+    ];
+}
+
+/// `speed_advisor_msgs/EnergyPrediction`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct EnergyPrediction {
+    /// Header.
+    pub header: Header,
+    /// Stop id.
+    pub stop_id: u32,
+    /// Predicted battery energy to the stop, J.
+    pub predicted_energy_j: f64,
+    /// Energy used so far in the segment, J.
+    pub used_energy_j: f64,
+    /// Typical profile's energy, J.
+    pub typical_energy_j: f64,
+    /// Expected saving, %.
+    pub saving_pct: f64,
+}
+
+impl RosMessage for EnergyPrediction {
+    const NAME: &'static str = "speed_advisor_msgs/msg/EnergyPrediction";
+    const FIELDS: &'static [(&'static str, &'static str)] = &[
+        ("std_msgs/Header", "header"),
+        ("uint32", "stop_id"),
+        ("float64", "predicted_energy_j"),
+        ("float64", "used_energy_j"),
+        ("float64", "typical_energy_j"),
+        ("float64", "saving_pct"),
+    ];
+}
+
+/// `std_msgs/Float64`: the advised speed for plain plotting tools.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Float64 {
+    /// The value.
+    pub data: f64,
+}
+
+impl RosMessage for Float64 {
+    const NAME: &'static str = "std_msgs/msg/Float64";
+    const FIELDS: &'static [(&'static str, &'static str)] = &[("float64", "data")];
+}
+
+impl StopTarget {
+    /// The advisor's view of this message (stamps in seconds).
+    pub fn to_advisor(&self) -> advisor::StopTarget {
+        advisor::StopTarget {
+            stamp_s: self.header.stamp.as_secs_f64(),
+            stop_id: self.stop_id,
+            distance_m: self.distance_m,
+            avg_speed_mps: self.avg_speed_mps,
+            arrival_time_s: if self.arrival_time.is_zero() {
+                0.0
+            } else {
+                self.arrival_time.as_secs_f64()
+            },
+            speed_limit_mps: self.speed_limit_mps,
+        }
+    }
+}
+
+impl VehicleState {
+    /// The advisor's view of this message.
+    pub fn to_advisor(&self) -> advisor::VehicleState {
+        advisor::VehicleState {
+            stamp_s: self.header.stamp.as_secs_f64(),
+            speed_mps: self.speed_mps,
+            accel_mps2: self.accel_mps2,
+            odometer_m: self.odometer_m,
+        }
+    }
+}
+
+impl SpeedProfile {
+    /// The message for an advice.
+    pub fn from_advice(a: &Advice, frame_id: &str) -> Self {
+        SpeedProfile {
+            header: Header {
+                stamp: Time::from_secs_f64(a.stamp_s),
+                frame_id: frame_id.to_string(),
+            },
+            stop_id: a.stop_id,
+            dt_s: a.dt_s,
+            speeds_mps: a.speeds_mps.clone(),
+            distances_to_go_m: a.distances_to_go_m.clone(),
+            advised_speed_mps: a.advised_speed_mps,
+            predicted_energy_j: a.predicted_energy_j,
+            typical_energy_j: a.typical_energy_j,
+            status: a.status.as_str().to_string(),
+            detail: a.detail.clone(),
+            iterations: u32::try_from(a.iterations).unwrap_or(u32::MAX),
+            solve_time_s: a.solve_time.as_secs_f64(),
+        }
+    }
+}
+
+impl EnergyPrediction {
+    /// The message for an advice.
+    pub fn from_advice(a: &Advice, frame_id: &str) -> Self {
+        EnergyPrediction {
+            header: Header {
+                stamp: Time::from_secs_f64(a.stamp_s),
+                frame_id: frame_id.to_string(),
+            },
+            stop_id: a.stop_id,
+            predicted_energy_j: a.predicted_energy_j,
+            used_energy_j: a.used_energy_j,
+            typical_energy_j: a.typical_energy_j,
+            saving_pct: a.saving_pct(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn time_round_trips_and_clamps() {
+        let t = Time::from_secs_f64(12.25);
+        assert_eq!(
+            t,
+            Time {
+                sec: 12,
+                nanosec: 250_000_000
+            }
+        );
+        assert!((t.as_secs_f64() - 12.25).abs() < 1e-12);
+        assert_eq!(Time::from_secs_f64(f64::NAN), Time::default());
+        assert_eq!(Time::from_secs_f64(f64::INFINITY), Time::default());
+        assert_eq!(Time::from_secs_f64(1e300).sec, i32::MAX);
+    }
+}
