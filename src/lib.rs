@@ -21,6 +21,7 @@ pub mod dp;
 pub mod energy;
 pub mod map;
 pub mod msgs;
+pub mod params;
 pub mod planner;
 pub mod problem;
 pub mod profile;
