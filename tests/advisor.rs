@@ -256,3 +256,81 @@ fn small_input_noise_does_not_make_the_advice_jump() {
         shown.len()
     );
 }
+
+mod adversarial {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[derive(Debug, Clone)]
+    enum Event {
+        Target {
+            dt: f64,
+            id: u32,
+            distance: f64,
+            avg: f64,
+        },
+        State {
+            dt: f64,
+            v: f64,
+            dodo: f64,
+        },
+        Tick {
+            dt: f64,
+        },
+    }
+
+    fn weird() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            4 => -5.0f64..400.0,
+            1 => Just(f64::NAN),
+            1 => Just(f64::INFINITY),
+            1 => Just(f64::NEG_INFINITY),
+            1 => Just(0.0),
+            1 => Just(1e12),
+        ]
+    }
+
+    fn event() -> impl Strategy<Value = Event> {
+        prop_oneof![
+            1 => (-1.0f64..2.0, 0u32..3, weird(), weird()).prop_map(|(dt, id, distance, avg)| Event::Target { dt, id, distance, avg: avg / 20.0 }),
+            4 => (-0.5f64..1.0, weird(), weird()).prop_map(|(dt, v, dodo)| Event::State { dt, v: v / 20.0, dodo: dodo / 50.0 }),
+            1 => (0.0f64..3.0).prop_map(|dt| Event::Tick { dt }),
+        ]
+    }
+
+    proptest! {
+        // 48 cases in the suite (about 2 s); PROPTEST_CASES raises it (300 cases: 12 s).
+        #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+        /// Random event sequences (NaN, ±inf, negative, huge values, time jumping back):
+        /// no panic, every output finite, every plan non-negative and at rest at the end.
+        #[test]
+        fn no_panic_and_finite_outputs(events in proptest::collection::vec(event(), 1..25)) {
+            let mut adv = advisor("type2");
+            let (mut t, mut odo) = (0.0f64, 0.0f64);
+            for e in events {
+                let out = match e {
+                    Event::Target { dt, id, distance, avg } => {
+                        t += dt;
+                        adv.on_stop_target(t, &target(t, id, distance.min(400.0), avg), &NoClock)
+                    }
+                    Event::State { dt, v, dodo } => {
+                        t += dt;
+                        odo += dodo;
+                        adv.on_vehicle_state(t, &state(t, v, odo), &NoClock)
+                    }
+                    Event::Tick { dt } => {
+                        t += dt;
+                        adv.on_tick(t)
+                    }
+                };
+                if let Some(a) = out {
+                    assert_finite(&a);
+                    if !a.speeds_mps.is_empty() {
+                        prop_assert!(a.speeds_mps.iter().all(|&v| v >= 0.0));
+                        prop_assert!(a.speeds_mps.last().copied().unwrap_or(0.0).abs() < 1e-6);
+                    }
+                }
+            }
+        }
+    }
+}
