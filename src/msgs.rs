@@ -212,6 +212,51 @@ impl RosMessage for Float64 {
     const FIELDS: &'static [(&'static str, &'static str)] = &[("float64", "data")];
 }
 
+/// `rosgraph_msgs/Clock`, as `ros2 bag play --clock` publishes on `/clock`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Clock {
+    /// The simulated time.
+    pub clock: Time,
+}
+
+impl RosMessage for Clock {
+    const NAME: &'static str = "rosgraph_msgs/msg/Clock";
+    const FIELDS: &'static [(&'static str, &'static str)] = &[("builtin_interfaces/Time", "clock")];
+}
+
+/// `diagnostic_msgs/KeyValue`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct KeyValue {
+    /// Key.
+    pub key: String,
+    /// Value, as text.
+    pub value: String,
+}
+
+/// `diagnostic_msgs/DiagnosticStatus` (levels: 0 OK, 1 WARN, 2 ERROR, 3 STALE).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct DiagnosticStatus {
+    /// Level.
+    pub level: u8,
+    /// Name of the component.
+    pub name: String,
+    /// Human-readable message.
+    pub message: String,
+    /// Hardware id.
+    pub hardware_id: String,
+    /// Values.
+    pub values: Vec<KeyValue>,
+}
+
+/// `diagnostic_msgs/DiagnosticArray`, published on `/diagnostics`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct DiagnosticArray {
+    /// Header.
+    pub header: Header,
+    /// One status per component.
+    pub status: Vec<DiagnosticStatus>,
+}
+
 impl StopTarget {
     /// The advisor's view of this message (stamps in seconds).
     pub fn to_advisor(&self) -> advisor::StopTarget {

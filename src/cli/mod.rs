@@ -3,6 +3,7 @@
 
 mod evaluate;
 mod export;
+mod node;
 mod solve;
 mod study;
 
@@ -35,6 +36,9 @@ enum Command {
     Evaluate(evaluate::EvaluateArgs),
     /// Write the discretized problem as JSON (stdout), for independent solvers.
     Export(export::ExportArgs),
+    /// Run the ROS 2 node: listen to the stop target and the vehicle state, publish the
+    /// advised speed profile and the energy prediction.
+    Node(node::NodeArgs),
 }
 
 /// Runs a parsed command line.
@@ -44,6 +48,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Study(a) => study::run(&a),
         Command::Evaluate(a) => evaluate::run(&a),
         Command::Export(a) => export::run(&a),
+        Command::Node(a) => node::run(&a),
     }
 }
 

@@ -1,0 +1,438 @@
+//! `speed-advisor node`: the ROS 2 shell around [`speed_advisor::advisor::Advisor`].
+//!
+//! It converts messages and time into advisor calls and advice back into messages; all
+//! planning is in the library. ros2-client + tokio; QoS set explicitly on every topic
+//! (ros2-client's default subscription QoS is best effort, unlike ROS 2's).
+
+use super::WallClock;
+use anyhow::{anyhow, bail, Context as _, Result};
+use clap::Args;
+use futures::StreamExt;
+use ros2_client::{
+    qos::{Durability, History, WhenFull},
+    Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, QosProfile,
+};
+use speed_advisor::advisor::{Advice, AdviceStatus, Advisor, AdvisorConfig};
+use speed_advisor::energy::TransientPenalty;
+use speed_advisor::map::Powertrain;
+use speed_advisor::msgs::{
+    Clock, DiagnosticArray, DiagnosticStatus, EnergyPrediction, Float64, Header, KeyValue,
+    SpeedProfile, StopTarget, Time, VehicleState,
+};
+use speed_advisor::params::{ParamValue, RosArgs};
+use speed_advisor::Vehicle;
+use std::path::PathBuf;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+/// Arguments of `node`.
+#[derive(Debug, Args)]
+pub struct NodeArgs {
+    /// A ROS 2 parameters file (`speed_advisor: ros__parameters: …`).
+    #[arg(long, value_name = "FILE")]
+    params: Option<PathBuf>,
+    /// `--ros-args` followed by `-r from:=to`, `-p name:=value`, `--params-file FILE`.
+    #[arg(
+        trailing_var_arg = true,
+        allow_hyphen_values = true,
+        value_name = "ROS_ARGS"
+    )]
+    ros_args: Vec<String>,
+}
+
+/// The node's settings, from parameters (defaults in brackets in `launch_notes.md`).
+#[derive(Debug, Clone)]
+struct Settings {
+    node_name: String,
+    namespace: String,
+    vehicle: String,
+    map: String,
+    use_sim_time: bool,
+    advisor: AdvisorConfig,
+    stop_target_topic: String,
+    vehicle_state_topic: String,
+    speed_profile_topic: String,
+    energy_topic: String,
+    advised_speed_topic: String,
+    diagnostics_period_s: f64,
+    frame_id: String,
+}
+
+const KNOWN: &[&str] = &[
+    "vehicle",
+    "map",
+    "use_sim_time",
+    "dt_s",
+    "replan_period_s",
+    "stale_after_s",
+    "penalty",
+    "default_speed_limit_mps",
+    "warm_max_iterations",
+    "time_budget_ms",
+    "dead_band_mps",
+    "topics.stop_target",
+    "topics.vehicle_state",
+    "topics.speed_profile",
+    "topics.energy_prediction",
+    "topics.advised_speed",
+    "diagnostics_period_s",
+    "frame_id",
+];
+
+fn get_str(a: &RosArgs, name: &str, default: &str) -> Result<String> {
+    match a.params.get(name) {
+        None => Ok(default.to_string()),
+        Some(ParamValue::Str(s)) => Ok(s.clone()),
+        Some(v) => bail!("parameter `{name}` = {v:?} must be a string"),
+    }
+}
+
+fn get_f64(a: &RosArgs, name: &str, default: f64) -> Result<f64> {
+    match a.params.get(name) {
+        None => Ok(default),
+        Some(v) => v
+            .as_f64()
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| anyhow!("parameter `{name}` = {v:?} must be a finite number")),
+    }
+}
+
+fn get_bool(a: &RosArgs, name: &str, default: bool) -> Result<bool> {
+    match a.params.get(name) {
+        None => Ok(default),
+        Some(ParamValue::Bool(b)) => Ok(*b),
+        Some(v) => bail!("parameter `{name}` = {v:?} must be true or false"),
+    }
+}
+
+impl Settings {
+    fn from_args(a: &RosArgs) -> Result<Self> {
+        if let Some(unknown) = a.params.keys().find(|k| !KNOWN.contains(&k.as_str())) {
+            bail!(
+                "unknown parameter `{unknown}` (known: {})",
+                KNOWN.join(", ")
+            );
+        }
+        let dt_s = get_f64(a, "dt_s", 0.5)?;
+        let budget_ms = get_f64(a, "time_budget_ms", 0.0)?;
+        let advisor = AdvisorConfig {
+            dt_s,
+            replan_period_s: get_f64(a, "replan_period_s", dt_s)?,
+            stale_after_s: get_f64(a, "stale_after_s", 1.0)?,
+            penalty: TransientPenalty::with_fraction(get_f64(a, "penalty", 0.0)?),
+            default_speed_limit_mps: get_f64(a, "default_speed_limit_mps", 20.0)?,
+            warm_max_iterations: get_f64(a, "warm_max_iterations", 20.0)?.max(1.0) as usize,
+            time_budget: (budget_ms > 0.0).then(|| Duration::from_secs_f64(budget_ms / 1e3)),
+            dead_band_mps: get_f64(a, "dead_band_mps", 0.3)?,
+            ..AdvisorConfig::default()
+        };
+        Ok(Self {
+            node_name: a
+                .node_name
+                .clone()
+                .unwrap_or_else(|| "speed_advisor".into()),
+            namespace: a.namespace.clone().unwrap_or_else(|| "/".into()),
+            vehicle: get_str(a, "vehicle", "type1")?,
+            map: get_str(a, "map", "type2")?,
+            use_sim_time: get_bool(a, "use_sim_time", false)?,
+            advisor,
+            stop_target_topic: a.topic(&get_str(a, "topics.stop_target", "stop_target")?),
+            vehicle_state_topic: a.topic(&get_str(a, "topics.vehicle_state", "vehicle_state")?),
+            speed_profile_topic: a.topic(&get_str(a, "topics.speed_profile", "speed_profile")?),
+            energy_topic: a.topic(&get_str(
+                a,
+                "topics.energy_prediction",
+                "energy_prediction",
+            )?),
+            advised_speed_topic: a.topic(&get_str(a, "topics.advised_speed", "advised_speed")?),
+            diagnostics_period_s: get_f64(a, "diagnostics_period_s", 1.0)?.max(0.05),
+            frame_id: get_str(a, "frame_id", "base_link")?,
+        })
+    }
+}
+
+fn qos(reliable: bool, transient_local: bool, depth: usize) -> QosProfile {
+    let q = QosProfile::publisher_default().history(History::KeepLast { depth });
+    let q = if reliable {
+        q.reliability_reliable(WhenFull::DEFAULT)
+    } else {
+        q.reliability_best_effort()
+    };
+    q.durability(if transient_local {
+        Durability::TransientLocal
+    } else {
+        Durability::Volatile
+    })
+}
+
+fn wall_now_s() -> f64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
+}
+
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return 0.0;
+    }
+    let i = ((sorted.len() - 1) as f64 * q).round() as usize;
+    sorted[i.min(sorted.len() - 1)]
+}
+
+fn level(status: AdviceStatus) -> u8 {
+    match status {
+        AdviceStatus::Optimal
+        | AdviceStatus::Converging
+        | AdviceStatus::Arrived
+        | AdviceStatus::NoTarget => 0,
+        AdviceStatus::Stale => 3,
+        _ => 1,
+    }
+}
+
+/// Runs the node until Ctrl-C.
+pub fn run(args: &NodeArgs) -> Result<()> {
+    let mut ros = RosArgs::parse(&args.ros_args).context("parsing --ros-args")?;
+    let mut files: Vec<String> = args
+        .params
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect();
+    files.extend(ros.params_files.clone());
+    let node_name = ros
+        .node_name
+        .clone()
+        .unwrap_or_else(|| "speed_advisor".into());
+    for f in files {
+        let text =
+            std::fs::read_to_string(&f).with_context(|| format!("reading parameters file {f}"))?;
+        ros.merge_file(&text, &f, &node_name, true)?;
+    }
+    let settings = Settings::from_args(&ros)?;
+    let vehicle = Vehicle::load(&settings.vehicle)
+        .with_context(|| format!("parameter `vehicle` = {}", settings.vehicle))?;
+    let powertrain = Powertrain::load(&settings.map, &vehicle.motor)
+        .with_context(|| format!("parameter `map` = {}", settings.map))?;
+    let advisor = Advisor::new(vehicle, powertrain, settings.advisor.clone())?;
+    let domain_id: u16 = match std::env::var("ROS_DOMAIN_ID") {
+        Ok(s) if !s.trim().is_empty() => s
+            .trim()
+            .parse()
+            .with_context(|| format!("ROS_DOMAIN_ID = {s}"))?,
+        _ => 0,
+    };
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    runtime.block_on(serve(settings, advisor, domain_id))
+}
+
+async fn serve(settings: Settings, mut advisor: Advisor, domain_id: u16) -> Result<()> {
+    let context = Context::with_options(ContextOptions::new().domain_id(domain_id))
+        .map_err(|e| anyhow!("DDS: {e:?}"))?;
+    let mut node = context
+        .new_node(
+            NodeName::new(&settings.namespace, &settings.node_name)
+                .map_err(|e| anyhow!("node name: {e:?}"))?,
+            NodeOptions::new()
+                .enable_rosout(false)
+                .start_parameter_services(false),
+        )
+        .map_err(|e| anyhow!("creating the node: {e:?}"))?;
+    tokio::spawn(
+        node.spinner()
+            .map_err(|e| anyhow!("spinner: {e:?}"))?
+            .spin(),
+    );
+
+    let input_qos = qos(true, false, 10);
+    let latched = qos(true, true, 1);
+    let name = |n: &str| Name::parse(n).map_err(|e| anyhow!("topic name `{n}`: {e:?}"));
+    let topic = |node: &mut ros2_client::Node, n: &str, pkg: &str, ty: &str, q: &QosProfile| {
+        node.create_topic(&name(n)?, MessageTypeName::new(pkg, ty), q)
+            .map_err(|e| anyhow!("topic {n}: {e:?}"))
+    };
+    let t_stop = topic(
+        &mut node,
+        &settings.stop_target_topic,
+        "speed_advisor_msgs",
+        "StopTarget",
+        &input_qos,
+    )?;
+    let t_state = topic(
+        &mut node,
+        &settings.vehicle_state_topic,
+        "speed_advisor_msgs",
+        "VehicleState",
+        &input_qos,
+    )?;
+    let t_profile = topic(
+        &mut node,
+        &settings.speed_profile_topic,
+        "speed_advisor_msgs",
+        "SpeedProfile",
+        &latched,
+    )?;
+    let t_energy = topic(
+        &mut node,
+        &settings.energy_topic,
+        "speed_advisor_msgs",
+        "EnergyPrediction",
+        &latched,
+    )?;
+    let t_speed = topic(
+        &mut node,
+        &settings.advised_speed_topic,
+        "std_msgs",
+        "Float64",
+        &input_qos,
+    )?;
+    let t_diag = topic(
+        &mut node,
+        "/diagnostics",
+        "diagnostic_msgs",
+        "DiagnosticArray",
+        &input_qos,
+    )?;
+    let t_clock = topic(
+        &mut node,
+        "/clock",
+        "rosgraph_msgs",
+        "Clock",
+        &qos(false, false, 1),
+    )?;
+    fn e<E: std::fmt::Debug>(what: &'static str) -> impl Fn(E) -> anyhow::Error {
+        move |err| anyhow!("{what}: {err:?}")
+    }
+    let sub_stop = node
+        .create_subscription::<StopTarget>(&t_stop, Some(input_qos.clone()))
+        .map_err(e("subscription"))?;
+    let sub_state = node
+        .create_subscription::<VehicleState>(&t_state, Some(input_qos.clone()))
+        .map_err(e("subscription"))?;
+    let sub_clock = node
+        .create_subscription::<Clock>(&t_clock, None)
+        .map_err(e("subscription"))?;
+    let pub_profile = node
+        .create_publisher::<SpeedProfile>(&t_profile, Some(latched.clone()))
+        .map_err(e("publisher"))?;
+    let pub_energy = node
+        .create_publisher::<EnergyPrediction>(&t_energy, Some(latched.clone()))
+        .map_err(e("publisher"))?;
+    let pub_speed = node
+        .create_publisher::<Float64>(&t_speed, None)
+        .map_err(e("publisher"))?;
+    let pub_diag = node
+        .create_publisher::<DiagnosticArray>(&t_diag, None)
+        .map_err(e("publisher"))?;
+
+    eprintln!(
+        "speed-advisor node {}{} on ROS_DOMAIN_ID {domain_id}: {} + {} -> {}, {}, {}",
+        settings.namespace.trim_end_matches('/'),
+        format_args!("/{}", settings.node_name),
+        settings.stop_target_topic,
+        settings.vehicle_state_topic,
+        settings.speed_profile_topic,
+        settings.energy_topic,
+        settings.advised_speed_topic
+    );
+    let clock = WallClock::start();
+    let mut sim_now: Option<f64> = None;
+    let now = |sim: Option<f64>| {
+        if settings.use_sim_time {
+            sim.unwrap_or(0.0)
+        } else {
+            wall_now_s()
+        }
+    };
+    let mut stops = Box::pin(sub_stop.async_stream());
+    let mut states = Box::pin(sub_state.async_stream());
+    let mut clocks = Box::pin(sub_clock.async_stream());
+    let mut tick = tokio::time::interval(Duration::from_millis(100));
+    let mut diag_tick =
+        tokio::time::interval(Duration::from_secs_f64(settings.diagnostics_period_s));
+    let mut solve_times: Vec<f64> = Vec::new();
+    let mut last: Option<Advice> = None;
+    let (mut last_stop_at, mut last_state_at) = (f64::NAN, f64::NAN);
+    let mut plans = 0u64;
+    let ctrl_c = tokio::signal::ctrl_c();
+    tokio::pin!(ctrl_c);
+    loop {
+        let advice = tokio::select! {
+            _ = &mut ctrl_c => break,
+            Some(m) = stops.next() => match m {
+                Ok((msg, _)) => {
+                    let t = now(sim_now);
+                    last_stop_at = t;
+                    advisor.on_stop_target(t, &msg.to_advisor(), &clock)
+                }
+                Err(err) => { eprintln!("warn: StopTarget could not be read: {err:?}"); None }
+            },
+            Some(m) = states.next() => match m {
+                Ok((msg, _)) => {
+                    let t = now(sim_now);
+                    last_state_at = t;
+                    advisor.on_vehicle_state(t, &msg.to_advisor(), &clock)
+                }
+                Err(err) => { eprintln!("warn: VehicleState could not be read: {err:?}"); None }
+            },
+            Some(m) = clocks.next() => {
+                if let Ok((c, _)) = m {
+                    sim_now = Some(c.clock.as_secs_f64());
+                }
+                None
+            }
+            _ = tick.tick() => advisor.on_tick(now(sim_now)),
+            _ = diag_tick.tick() => {
+                let t = now(sim_now);
+                let mut sorted = solve_times.clone();
+                sorted.sort_by(f64::total_cmp);
+                let st = last.as_ref().map_or(AdviceStatus::NoTarget, |a| a.status);
+                let kv = |k: &str, v: String| KeyValue { key: k.into(), value: v };
+                let diag = DiagnosticArray {
+                    header: Header { stamp: Time::from_secs_f64(t), frame_id: settings.frame_id.clone() },
+                    status: vec![DiagnosticStatus {
+                        level: level(st),
+                        name: format!("{}: speed advisor", settings.node_name),
+                        message: st.as_str().into(),
+                        hardware_id: String::new(),
+                        values: vec![
+                            kv("status", st.as_str().into()),
+                            kv("detail", last.as_ref().map_or(String::new(), |a| a.detail.clone())),
+                            kv("plans", plans.to_string()),
+                            kv("solve_time_p50_ms", format!("{:.3}", 1e3 * percentile(&sorted, 0.5))),
+                            kv("solve_time_p99_ms", format!("{:.3}", 1e3 * percentile(&sorted, 0.99))),
+                            kv("solve_time_max_ms", format!("{:.3}", 1e3 * sorted.last().copied().unwrap_or(0.0))),
+                            kv("stop_target_age_s", format!("{:.3}", t - last_stop_at)),
+                            kv("vehicle_state_age_s", format!("{:.3}", t - last_state_at)),
+                        ],
+                    }],
+                };
+                if let Err(err) = pub_diag.publish(diag) {
+                    eprintln!("warn: /diagnostics not published: {err:?}");
+                }
+                None
+            }
+        };
+        let Some(a) = advice else { continue };
+        if a.status != AdviceStatus::Optimal && a.status != AdviceStatus::Converging {
+            eprintln!("{}: {} {}", a.stop_id, a.status.as_str(), a.detail);
+        }
+        if a.status.has_plan() {
+            plans += 1;
+            solve_times.push(a.solve_time.as_secs_f64());
+            if solve_times.len() > 1000 {
+                solve_times.drain(..500);
+            }
+        }
+        // Statuses without a plan keep the last plan's setpoints out of the message:
+        // the message always says what the advice is now.
+        let _ = pub_profile.publish(SpeedProfile::from_advice(&a, &settings.frame_id));
+        let _ = pub_energy.publish(EnergyPrediction::from_advice(&a, &settings.frame_id));
+        let _ = pub_speed.publish(Float64 {
+            data: a.advised_speed_mps,
+        });
+        last = Some(a);
+    }
+    eprintln!("speed-advisor node: stopped");
+    Ok(())
+}
