@@ -581,7 +581,9 @@ impl Advisor {
         if seg.target_odometer_m.is_none() {
             seg.target_odometer_m = Some(state.odometer_m);
         }
-        if now_s - seg.last_plan_s < self.config.replan_period_s {
+        // A small tolerance so that states on a regular grid (t = k·0.1 s, summed in floating
+        // point) re-plan on every period, not one state late.
+        if now_s - seg.last_plan_s < self.config.replan_period_s - 1e-6 {
             return None;
         }
         Some(self.replan(now_s, clock))

@@ -243,8 +243,38 @@ impl RosArgs {
     }
 }
 
+/// Resolves a topic name against a namespace the way ROS 2 does: absolute names stay,
+/// relative ones are put under the namespace (`/` or `/a/b`).
+pub fn resolve_topic(namespace: &str, name: &str) -> String {
+    if name.starts_with('/') {
+        return name.to_string();
+    }
+    let ns = namespace.trim_end_matches('/');
+    if ns.is_empty() {
+        format!("/{name}")
+    } else if ns.starts_with('/') {
+        format!("{ns}/{name}")
+    } else {
+        format!("/{ns}/{name}")
+    }
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn topics_resolve_against_the_namespace() {
+        assert_eq!(super::resolve_topic("/", "stop_target"), "/stop_target");
+        assert_eq!(
+            super::resolve_topic("/car1", "stop_target"),
+            "/car1/stop_target"
+        );
+        assert_eq!(super::resolve_topic("car1/", "x"), "/car1/x");
+        assert_eq!(
+            super::resolve_topic("/car1", "/diagnostics"),
+            "/diagnostics"
+        );
+    }
+
     use super::*;
 
     fn args(s: &str) -> Vec<String> {

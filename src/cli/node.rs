@@ -19,7 +19,7 @@ use speed_advisor::msgs::{
     Clock, DiagnosticArray, DiagnosticStatus, EnergyPrediction, Float64, Header, KeyValue,
     SpeedProfile, StopTarget, Time, VehicleState,
 };
-use speed_advisor::params::{ParamValue, RosArgs};
+use speed_advisor::params::{resolve_topic, ParamValue, RosArgs};
 use speed_advisor::Vehicle;
 use std::path::PathBuf;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
@@ -246,7 +246,13 @@ async fn serve(settings: Settings, mut advisor: Advisor, domain_id: u16) -> Resu
 
     let input_qos = qos(true, false, 10);
     let latched = qos(true, true, 1);
-    let name = |n: &str| Name::parse(n).map_err(|e| anyhow!("topic name `{n}`: {e:?}"));
+    // Names are resolved here, not by ros2-client, whose relative names under the root
+    // namespace come out as `rt//name` (matching nothing).
+    let ns = settings.namespace.clone();
+    let name = move |n: &str| {
+        let full = resolve_topic(&ns, n);
+        Name::parse(&full).map_err(|e| anyhow!("topic name `{full}`: {e:?}"))
+    };
     let topic = |node: &mut ros2_client::Node, n: &str, pkg: &str, ty: &str, q: &QosProfile| {
         node.create_topic(&name(n)?, MessageTypeName::new(pkg, ty), q)
             .map_err(|e| anyhow!("topic {n}: {e:?}"))
