@@ -7,7 +7,11 @@ use proptest::prelude::*;
 use speed_advisor::planner::Planner;
 
 fn check(vehicle: &str, map: &str, x: f64, v: f64, n: usize) {
-    let p = problem(vehicle, map, x, v, n);
+    check_problem(&problem(vehicle, map, x, v, n), vehicle, map, x, v);
+}
+
+fn check_problem(p: &speed_advisor::problem::Problem, vehicle: &str, map: &str, x: f64, v: f64) {
+    let p = p.clone();
     let plan = Planner::default().plan(&p);
     let r = &plan.result;
     let viol = p.constraint_violation(&r.profile);
@@ -39,6 +43,13 @@ proptest! {
     fn random_requests_are_feasible(
         vi in 0usize..2, mi in 0usize..7, x in 150.0f64..1500.0, v in 4.0f64..11.0, n in 30usize..90
     ) {
-        check(VEHICLES[vi], MAPS[mi], x, v, n);
+        // Only feasible requests (short hops at high average speed are not): those are the
+        // typed-error tests' business.
+        let car = speed_advisor::Vehicle::load(VEHICLES[vi]).unwrap();
+        let pt = speed_advisor::map::Powertrain::load(MAPS[mi], &car.motor).unwrap();
+        let req = speed_advisor::problem::Request::stop_to_stop(x, v).with_steps(n);
+        let p = speed_advisor::problem::Problem::new(car, pt, req);
+        prop_assume!(p.is_ok());
+        check_problem(&p.unwrap(), VEHICLES[vi], MAPS[mi], x, v);
     }
 }
