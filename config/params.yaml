@@ -15,6 +15,7 @@ speed_advisor:
     dead_band_mps: 0.3           # the advised speed moves only by more than this
     diagnostics_period_s: 1.0
     frame_id: base_link
+    vehicle_state_type: speed_advisor_msgs/VehicleState   # or nav_msgs/Odometry
     topics:
       stop_target: stop_target
       vehicle_state: vehicle_state

@@ -257,6 +257,147 @@ pub struct DiagnosticArray {
     pub status: Vec<DiagnosticStatus>,
 }
 
+/// A fixed array of 36 `float64` (a 6×6 covariance), CDR-encoded without a length.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Covariance36(pub [f64; 36]);
+
+impl Default for Covariance36 {
+    fn default() -> Self {
+        Covariance36([0.0; 36])
+    }
+}
+
+impl Serialize for Covariance36 {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeTuple;
+        let mut t = s.serialize_tuple(36)?;
+        for x in &self.0 {
+            t.serialize_element(x)?;
+        }
+        t.end()
+    }
+}
+
+impl<'de> Deserialize<'de> for Covariance36 {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Covariance36;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("36 float64")
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                mut seq: A,
+            ) -> Result<Covariance36, A::Error> {
+                let mut out = [0.0; 36];
+                for (i, slot) in out.iter_mut().enumerate() {
+                    *slot = seq
+                        .next_element()?
+                        .ok_or_else(|| serde::de::Error::invalid_length(i, &self))?;
+                }
+                Ok(Covariance36(out))
+            }
+        }
+        d.deserialize_tuple(36, V)
+    }
+}
+
+/// `geometry_msgs/Point` (also used for `Vector3`, which has the same layout).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Point {
+    /// x.
+    pub x: f64,
+    /// y.
+    pub y: f64,
+    /// z.
+    pub z: f64,
+}
+
+/// `geometry_msgs/Quaternion`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Quaternion {
+    /// x.
+    pub x: f64,
+    /// y.
+    pub y: f64,
+    /// z.
+    pub z: f64,
+    /// w.
+    pub w: f64,
+}
+
+/// `geometry_msgs/PoseWithCovariance` (`Pose` = position + orientation).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct PoseWithCovariance {
+    /// Position.
+    pub position: Point,
+    /// Orientation.
+    pub orientation: Quaternion,
+    /// Covariance.
+    pub covariance: Covariance36,
+}
+
+/// `geometry_msgs/TwistWithCovariance` (`Twist` = linear + angular `Vector3`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct TwistWithCovariance {
+    /// Linear velocity, m/s (x forward in the child frame).
+    pub linear: Point,
+    /// Angular velocity, rad/s.
+    pub angular: Point,
+    /// Covariance.
+    pub covariance: Covariance36,
+}
+
+/// `nav_msgs/Odometry`, accepted as the vehicle-state input.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Odometry {
+    /// Header.
+    pub header: Header,
+    /// Child frame id.
+    pub child_frame_id: String,
+    /// Pose.
+    pub pose: PoseWithCovariance,
+    /// Twist.
+    pub twist: TwistWithCovariance,
+}
+
+/// Turns a stream of `nav_msgs/Odometry` into vehicle states: speed from the twist
+/// (`|linear|`), acceleration from consecutive speeds, odometer from the path length of
+/// the position.
+#[derive(Debug, Clone, Default)]
+pub struct OdometryTracker {
+    last: Option<(f64, Point, f64)>,
+    odometer_m: f64,
+}
+
+impl OdometryTracker {
+    /// The vehicle state of the next odometry message.
+    pub fn to_advisor(&mut self, m: &Odometry) -> advisor::VehicleState {
+        let t = m.header.stamp.as_secs_f64();
+        let l = m.twist.linear;
+        let speed = (l.x * l.x + l.y * l.y + l.z * l.z).sqrt();
+        let p = m.pose.position;
+        let mut accel = 0.0;
+        if let Some((t0, p0, v0)) = self.last {
+            let step = ((p.x - p0.x).powi(2) + (p.y - p0.y).powi(2) + (p.z - p0.z).powi(2)).sqrt();
+            if step.is_finite() {
+                self.odometer_m += step;
+            }
+            if t > t0 {
+                accel = (speed - v0) / (t - t0);
+            }
+        }
+        self.last = Some((t, p, speed));
+        advisor::VehicleState {
+            stamp_s: t,
+            speed_mps: speed,
+            accel_mps2: accel,
+            odometer_m: self.odometer_m,
+        }
+    }
+}
+
 impl StopTarget {
     /// The advisor's view of this message (stamps in seconds).
     pub fn to_advisor(&self) -> advisor::StopTarget {
@@ -330,6 +471,34 @@ impl EnergyPrediction {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn odometry_gives_speed_and_path_length() {
+        let mut tr = OdometryTracker::default();
+        let mk = |t: f64, x: f64, y: f64, vx: f64| Odometry {
+            header: Header {
+                stamp: Time::from_secs_f64(t),
+                frame_id: "odom".into(),
+            },
+            pose: PoseWithCovariance {
+                position: Point { x, y, z: 0.0 },
+                ..Default::default()
+            },
+            twist: TwistWithCovariance {
+                linear: Point {
+                    x: vx,
+                    y: 0.0,
+                    z: 0.0,
+                },
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let a = tr.to_advisor(&mk(1.0, 0.0, 0.0, 2.0));
+        assert_eq!((a.speed_mps, a.odometer_m), (2.0, 0.0));
+        let b = tr.to_advisor(&mk(2.0, 3.0, 4.0, 4.0));
+        assert!((b.odometer_m - 5.0).abs() < 1e-12 && (b.accel_mps2 - 2.0).abs() < 1e-12);
+    }
 
     #[test]
     fn time_round_trips_and_clamps() {

@@ -17,7 +17,7 @@ use speed_advisor::energy::TransientPenalty;
 use speed_advisor::map::Powertrain;
 use speed_advisor::msgs::{
     Clock, DiagnosticArray, DiagnosticStatus, EnergyPrediction, Float64, Header, KeyValue,
-    SpeedProfile, StopTarget, Time, VehicleState,
+    Odometry, OdometryTracker, SpeedProfile, StopTarget, Time, VehicleState,
 };
 use speed_advisor::params::{resolve_topic, ParamValue, RosArgs};
 use speed_advisor::Vehicle;
@@ -55,6 +55,8 @@ struct Settings {
     advised_speed_topic: String,
     diagnostics_period_s: f64,
     frame_id: String,
+    /// `speed_advisor_msgs/VehicleState` or `nav_msgs/Odometry`.
+    odometry_input: bool,
 }
 
 const KNOWN: &[&str] = &[
@@ -76,6 +78,7 @@ const KNOWN: &[&str] = &[
     "topics.advised_speed",
     "diagnostics_period_s",
     "frame_id",
+    "vehicle_state_type",
 ];
 
 fn get_str(a: &RosArgs, name: &str, default: &str) -> Result<String> {
@@ -146,6 +149,13 @@ impl Settings {
             advised_speed_topic: a.topic(&get_str(a, "topics.advised_speed", "advised_speed")?),
             diagnostics_period_s: get_f64(a, "diagnostics_period_s", 1.0)?.max(0.05),
             frame_id: get_str(a, "frame_id", "base_link")?,
+            odometry_input: match get_str(a, "vehicle_state_type", "speed_advisor_msgs/VehicleState")?.as_str() {
+                "speed_advisor_msgs/VehicleState" | "speed_advisor_msgs/msg/VehicleState" => false,
+                "nav_msgs/Odometry" | "nav_msgs/msg/Odometry" => true,
+                other => bail!(
+                    "parameter `vehicle_state_type` = {other}: must be speed_advisor_msgs/VehicleState or nav_msgs/Odometry"
+                ),
+            },
         })
     }
 }
@@ -264,11 +274,16 @@ async fn serve(settings: Settings, mut advisor: Advisor, domain_id: u16) -> Resu
         "StopTarget",
         &input_qos,
     )?;
+    let (state_pkg, state_ty) = if settings.odometry_input {
+        ("nav_msgs", "Odometry")
+    } else {
+        ("speed_advisor_msgs", "VehicleState")
+    };
     let t_state = topic(
         &mut node,
         &settings.vehicle_state_topic,
-        "speed_advisor_msgs",
-        "VehicleState",
+        state_pkg,
+        state_ty,
         &input_qos,
     )?;
     let t_profile = topic(
@@ -312,9 +327,24 @@ async fn serve(settings: Settings, mut advisor: Advisor, domain_id: u16) -> Resu
     let sub_stop = node
         .create_subscription::<StopTarget>(&t_stop, Some(input_qos.clone()))
         .map_err(e("subscription"))?;
-    let sub_state = node
-        .create_subscription::<VehicleState>(&t_state, Some(input_qos.clone()))
-        .map_err(e("subscription"))?;
+    // One of the two state subscriptions exists; the other stream stays empty.
+    let sub_state = if settings.odometry_input {
+        None
+    } else {
+        Some(
+            node.create_subscription::<VehicleState>(&t_state, Some(input_qos.clone()))
+                .map_err(e("subscription"))?,
+        )
+    };
+    let sub_odom = if settings.odometry_input {
+        Some(
+            node.create_subscription::<Odometry>(&t_state, Some(input_qos.clone()))
+                .map_err(e("subscription"))?,
+        )
+    } else {
+        None
+    };
+    let mut odometry = OdometryTracker::default();
     let sub_clock = node
         .create_subscription::<Clock>(&t_clock, None)
         .map_err(e("subscription"))?;
@@ -351,7 +381,17 @@ async fn serve(settings: Settings, mut advisor: Advisor, domain_id: u16) -> Resu
         }
     };
     let mut stops = Box::pin(sub_stop.async_stream());
-    let mut states = Box::pin(sub_state.async_stream());
+    let mut states = match &sub_state {
+        Some(s) => s
+            .async_stream()
+            .map(|m| m.map(|(msg, _)| msg.to_advisor()))
+            .boxed_local(),
+        None => futures::stream::pending().boxed_local(),
+    };
+    let mut odoms = match &sub_odom {
+        Some(s) => s.async_stream().boxed_local(),
+        None => futures::stream::pending().boxed_local(),
+    };
     let mut clocks = Box::pin(sub_clock.async_stream());
     let mut tick = tokio::time::interval(Duration::from_millis(100));
     let mut diag_tick =
@@ -374,12 +414,21 @@ async fn serve(settings: Settings, mut advisor: Advisor, domain_id: u16) -> Resu
                 Err(err) => { eprintln!("warn: StopTarget could not be read: {err:?}"); None }
             },
             Some(m) = states.next() => match m {
+                Ok(state) => {
+                    let t = now(sim_now);
+                    last_state_at = t;
+                    advisor.on_vehicle_state(t, &state, &clock)
+                }
+                Err(err) => { eprintln!("warn: VehicleState could not be read: {err:?}"); None }
+            },
+            Some(m) = odoms.next() => match m {
                 Ok((msg, _)) => {
                     let t = now(sim_now);
                     last_state_at = t;
-                    advisor.on_vehicle_state(t, &msg.to_advisor(), &clock)
+                    let state = odometry.to_advisor(&msg);
+                    advisor.on_vehicle_state(t, &state, &clock)
                 }
-                Err(err) => { eprintln!("warn: VehicleState could not be read: {err:?}"); None }
+                Err(err) => { eprintln!("warn: Odometry could not be read: {err:?}"); None }
             },
             Some(m) = clocks.next() => {
                 if let Ok((c, _)) = m {
