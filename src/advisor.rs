@@ -623,7 +623,10 @@ impl Advisor {
             self.segment = None;
             return a;
         }
-        if x_r <= self.config.arrival_tolerance_m && state.speed_mps < 0.5 {
+        // At the stop (or just past it) and nearly at rest: arrived.
+        if x_r <= self.config.arrival_tolerance_m && state.speed_mps < 0.5
+            || x_r <= 0.0 && state.speed_mps < 1.0
+        {
             let detail = format!(
                 "arrived at stop {} ({:.1} m to go)",
                 seg.stop_id,
@@ -698,9 +701,16 @@ impl Advisor {
             }
             let profile = SpeedProfile::new(self.config.dt_s, speeds);
             let overshoot = profile.distance_m() - x_r;
+            // Within the arrival tolerance this is the end of a normal stop (the optimal
+            // plan brakes at the limit, so tracking errors of centimetres land here).
+            let status = if overshoot <= self.config.arrival_tolerance_m {
+                AdviceStatus::Converging
+            } else {
+                AdviceStatus::Unreachable
+            };
             let mut a = self.status_only(
                 now_s,
-                AdviceStatus::Unreachable,
+                status,
                 format!("{detail}; braking at d_max, {overshoot:.1} m past the stop"),
             );
             a.distances_to_go_m = profile
@@ -711,6 +721,9 @@ impl Advisor {
             a.speeds_mps = profile.speeds_mps;
             a.advised_speed_mps = a.speeds_mps.get(2).copied().unwrap_or(0.0);
             self.shown_speed_mps = a.advised_speed_mps;
+            if let Some(seg) = self.segment.as_mut() {
+                seg.last_plan_s = now_s;
+            }
             return a;
         };
         // Plan: warm from the previous plan when there is one.

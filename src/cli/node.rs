@@ -380,6 +380,17 @@ async fn serve(settings: Settings, mut advisor: Advisor, domain_id: u16) -> Resu
             wall_now_s()
         }
     };
+    // In simulated time a message stamped t cannot have arrived before t: when its stamp is
+    // up to 1 s ahead of the last /clock sample (the two come on different readers, in any
+    // order), the stamp is the time.
+    let now_for = |sim: Option<f64>, stamp: f64| {
+        let c = now(sim);
+        if settings.use_sim_time && stamp.is_finite() && stamp > c && stamp < c + 1.0 {
+            stamp
+        } else {
+            c
+        }
+    };
     let mut stops = Box::pin(sub_stop.async_stream());
     let mut states = match &sub_state {
         Some(s) => s
@@ -407,15 +418,16 @@ async fn serve(settings: Settings, mut advisor: Advisor, domain_id: u16) -> Resu
             _ = &mut ctrl_c => break,
             Some(m) = stops.next() => match m {
                 Ok((msg, _)) => {
-                    let t = now(sim_now);
+                    let target = msg.to_advisor();
+                    let t = now_for(sim_now, target.stamp_s);
                     last_stop_at = t;
-                    advisor.on_stop_target(t, &msg.to_advisor(), &clock)
+                    advisor.on_stop_target(t, &target, &clock)
                 }
                 Err(err) => { eprintln!("warn: StopTarget could not be read: {err:?}"); None }
             },
             Some(m) = states.next() => match m {
                 Ok(state) => {
-                    let t = now(sim_now);
+                    let t = now_for(sim_now, state.stamp_s);
                     last_state_at = t;
                     advisor.on_vehicle_state(t, &state, &clock)
                 }
@@ -423,9 +435,9 @@ async fn serve(settings: Settings, mut advisor: Advisor, domain_id: u16) -> Resu
             },
             Some(m) = odoms.next() => match m {
                 Ok((msg, _)) => {
-                    let t = now(sim_now);
-                    last_state_at = t;
                     let state = odometry.to_advisor(&msg);
+                    let t = now_for(sim_now, state.stamp_s);
+                    last_state_at = t;
                     advisor.on_vehicle_state(t, &state, &clock)
                 }
                 Err(err) => { eprintln!("warn: Odometry could not be read: {err:?}"); None }

@@ -143,9 +143,13 @@ class Sim:
                 if p is not None and len(p.speeds_mps) > 0:
                     self.plan = p
                 return p
+            arrived = None
             for p in self.peer.poll():
                 if len(p.speeds_mps) > 0:
                     self.plan = p
+                if p.status == "ARRIVED":
+                    arrived = p
+            return arrived
         return None
 
 
@@ -175,7 +179,8 @@ def drive(peer: Peer, t0: float, stop_id: int, distance: float, avg: float):
             statuses.append(p.status)
             if p.status == "ARRIVED":
                 return sim, first, statuses
-    pytest.fail(f"never arrived: t {sim.t}, odo {sim.odo}, statuses {statuses[-10:]}")
+    last = [(round(r.secs(q.header.stamp), 2), q.status, q.detail, [round(x, 2) for x in q.speeds_mps[:3]]) for q in peer.profiles[-6:]]
+    pytest.fail(f"never arrived: t {sim.t}, odo {sim.odo}, v {sim.v}, statuses {statuses[-10:]}, last {last}")
 
 
 def test_drive_arrives_on_time_and_matches_solve(node):
