@@ -3,7 +3,7 @@ the SpeedProfile it causes arriving back, over whole stop-to-stop drives in simu
 time (the vehicle follows the advice). A benchmark, not a test.
 
     ./scripts/test-all   # once, to build the binary and the .venv
-    .venv/bin/python benches/dds/latency.py [--drives 5] [--dt 0.5]
+    .venv/bin/python benches/dds/latency.py [--drives 5] [--dt 0.5] [-p name:=value ...]
 """
 import argparse
 import os
@@ -25,11 +25,13 @@ def main():
     ap.add_argument("--drives", type=int, default=5)
     ap.add_argument("--dt", type=float, default=0.5)
     ap.add_argument("--map", default="type2")
+    ap.add_argument("-p", "--param", action="append", default=[], help="extra node parameter name:=value")
     a = ap.parse_args()
     domain = random.randint(100, 200)
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     proc = subprocess.Popen(
-        [str(BINARY), "node", "--ros-args", "-p", "use_sim_time:=true", "-p", f"dt_s:={a.dt}", "-p", f"map:={a.map}"],
+        [str(BINARY), "node", "--ros-args", "-p", "use_sim_time:=true", "-p", f"dt_s:={a.dt}", "-p", f"map:={a.map}"]
+        + [x for kv in a.param for x in ("-p", kv)],
         env=env, stderr=subprocess.DEVNULL,
     )
     peer = Peer(domain)
