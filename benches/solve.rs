@@ -14,15 +14,7 @@ use speed_advisor::Vehicle;
 use std::hint::black_box;
 use std::time::Duration;
 
-const MAPS: &[&str] = &[
-    "type1",
-    "type2",
-    "type3",
-    "type4",
-    "type5",
-    "constant",
-    "loss-leaf",
-];
+const MAPS: &[&str] = speed_advisor::map::MAP_PRESETS;
 
 fn problem(map: &str, n: usize) -> Problem {
     let car = Vehicle::load("type1").unwrap();

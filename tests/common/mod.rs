@@ -6,15 +6,7 @@ use speed_advisor::problem::{Problem, Request};
 use speed_advisor::Vehicle;
 
 /// Every map preset the planner must handle.
-pub const MAPS: &[&str] = &[
-    "type1",
-    "type2",
-    "type3",
-    "type4",
-    "type5",
-    "constant",
-    "loss-leaf",
-];
+pub const MAPS: &[&str] = speed_advisor::map::MAP_PRESETS;
 /// Both vehicle presets.
 pub const VEHICLES: &[&str] = &["type1", "type2"];
 
