@@ -26,6 +26,7 @@ pub mod planner;
 pub mod problem;
 pub mod profile;
 pub mod report;
+pub mod settings;
 pub mod sqp;
 pub mod study;
 pub mod typical;

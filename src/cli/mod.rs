@@ -87,6 +87,27 @@ impl Stopwatch for WallClock {
     }
 }
 
+/// The advisor's settings from an optional parameters file and `--ros-args` (whose
+/// `--params-file`s are read too; `-p` wins over files).
+pub fn load_settings(
+    params: Option<&std::path::Path>,
+    ros_args: &[String],
+) -> Result<speed_advisor::settings::NodeSettings> {
+    let mut ros = speed_advisor::params::RosArgs::parse(ros_args).context("parsing --ros-args")?;
+    let mut files: Vec<String> = params.iter().map(|p| p.display().to_string()).collect();
+    files.extend(ros.params_files.clone());
+    let node_name = ros
+        .node_name
+        .clone()
+        .unwrap_or_else(|| "speed_advisor".into());
+    for f in files {
+        let text =
+            std::fs::read_to_string(&f).with_context(|| format!("reading parameters file {f}"))?;
+        ros.merge_file(&text, &f, &node_name, true)?;
+    }
+    Ok(speed_advisor::settings::NodeSettings::from_args(&ros)?)
+}
+
 /// Vehicle, powertrain and transient penalty.
 #[derive(Debug, Clone, Args)]
 pub struct ModelArgs {

@@ -5,21 +5,21 @@
 //! (ros2-client's default subscription QoS is best effort, unlike ROS 2's).
 
 use super::WallClock;
-use anyhow::{anyhow, bail, Context as _, Result};
+use anyhow::{anyhow, Context as _, Result};
 use clap::Args;
 use futures::StreamExt;
 use ros2_client::{
     qos::{Durability, History, WhenFull},
     Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, QosProfile,
 };
-use speed_advisor::advisor::{Advice, AdviceStatus, Advisor, AdvisorConfig};
-use speed_advisor::energy::TransientPenalty;
+use speed_advisor::advisor::{Advice, AdviceStatus, Advisor};
 use speed_advisor::map::Powertrain;
 use speed_advisor::msgs::{
     Clock, DiagnosticArray, DiagnosticStatus, EnergyPrediction, Float64, Header, KeyValue,
     Odometry, OdometryTracker, SpeedProfile, StopTarget, Time, VehicleState,
 };
-use speed_advisor::params::{resolve_topic, ParamValue, RosArgs};
+use speed_advisor::params::resolve_topic;
+use speed_advisor::settings::NodeSettings;
 use speed_advisor::Vehicle;
 use std::path::PathBuf;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
@@ -37,127 +37,6 @@ pub struct NodeArgs {
         value_name = "ROS_ARGS"
     )]
     ros_args: Vec<String>,
-}
-
-/// The node's settings, from parameters (defaults in brackets in `launch_notes.md`).
-#[derive(Debug, Clone)]
-struct Settings {
-    node_name: String,
-    namespace: String,
-    vehicle: String,
-    map: String,
-    use_sim_time: bool,
-    advisor: AdvisorConfig,
-    stop_target_topic: String,
-    vehicle_state_topic: String,
-    speed_profile_topic: String,
-    energy_topic: String,
-    advised_speed_topic: String,
-    diagnostics_period_s: f64,
-    frame_id: String,
-    /// `speed_advisor_msgs/VehicleState` or `nav_msgs/Odometry`.
-    odometry_input: bool,
-}
-
-const KNOWN: &[&str] = &[
-    "vehicle",
-    "map",
-    "use_sim_time",
-    "dt_s",
-    "replan_period_s",
-    "stale_after_s",
-    "penalty",
-    "default_speed_limit_mps",
-    "warm_max_iterations",
-    "time_budget_ms",
-    "dead_band_mps",
-    "topics.stop_target",
-    "topics.vehicle_state",
-    "topics.speed_profile",
-    "topics.energy_prediction",
-    "topics.advised_speed",
-    "diagnostics_period_s",
-    "frame_id",
-    "vehicle_state_type",
-];
-
-fn get_str(a: &RosArgs, name: &str, default: &str) -> Result<String> {
-    match a.params.get(name) {
-        None => Ok(default.to_string()),
-        Some(ParamValue::Str(s)) => Ok(s.clone()),
-        Some(v) => bail!("parameter `{name}` = {v:?} must be a string"),
-    }
-}
-
-fn get_f64(a: &RosArgs, name: &str, default: f64) -> Result<f64> {
-    match a.params.get(name) {
-        None => Ok(default),
-        Some(v) => v
-            .as_f64()
-            .filter(|x| x.is_finite())
-            .ok_or_else(|| anyhow!("parameter `{name}` = {v:?} must be a finite number")),
-    }
-}
-
-fn get_bool(a: &RosArgs, name: &str, default: bool) -> Result<bool> {
-    match a.params.get(name) {
-        None => Ok(default),
-        Some(ParamValue::Bool(b)) => Ok(*b),
-        Some(v) => bail!("parameter `{name}` = {v:?} must be true or false"),
-    }
-}
-
-impl Settings {
-    fn from_args(a: &RosArgs) -> Result<Self> {
-        if let Some(unknown) = a.params.keys().find(|k| !KNOWN.contains(&k.as_str())) {
-            bail!(
-                "unknown parameter `{unknown}` (known: {})",
-                KNOWN.join(", ")
-            );
-        }
-        let dt_s = get_f64(a, "dt_s", 0.5)?;
-        let budget_ms = get_f64(a, "time_budget_ms", 0.0)?;
-        let advisor = AdvisorConfig {
-            dt_s,
-            replan_period_s: get_f64(a, "replan_period_s", dt_s)?,
-            stale_after_s: get_f64(a, "stale_after_s", 1.0)?,
-            penalty: TransientPenalty::with_fraction(get_f64(a, "penalty", 0.0)?),
-            default_speed_limit_mps: get_f64(a, "default_speed_limit_mps", 20.0)?,
-            warm_max_iterations: get_f64(a, "warm_max_iterations", 20.0)?.max(1.0) as usize,
-            time_budget: (budget_ms > 0.0).then(|| Duration::from_secs_f64(budget_ms / 1e3)),
-            dead_band_mps: get_f64(a, "dead_band_mps", 0.3)?,
-            ..AdvisorConfig::default()
-        };
-        Ok(Self {
-            node_name: a
-                .node_name
-                .clone()
-                .unwrap_or_else(|| "speed_advisor".into()),
-            namespace: a.namespace.clone().unwrap_or_else(|| "/".into()),
-            vehicle: get_str(a, "vehicle", "type1")?,
-            map: get_str(a, "map", "type2")?,
-            use_sim_time: get_bool(a, "use_sim_time", false)?,
-            advisor,
-            stop_target_topic: a.topic(&get_str(a, "topics.stop_target", "stop_target")?),
-            vehicle_state_topic: a.topic(&get_str(a, "topics.vehicle_state", "vehicle_state")?),
-            speed_profile_topic: a.topic(&get_str(a, "topics.speed_profile", "speed_profile")?),
-            energy_topic: a.topic(&get_str(
-                a,
-                "topics.energy_prediction",
-                "energy_prediction",
-            )?),
-            advised_speed_topic: a.topic(&get_str(a, "topics.advised_speed", "advised_speed")?),
-            diagnostics_period_s: get_f64(a, "diagnostics_period_s", 1.0)?.max(0.05),
-            frame_id: get_str(a, "frame_id", "base_link")?,
-            odometry_input: match get_str(a, "vehicle_state_type", "speed_advisor_msgs/VehicleState")?.as_str() {
-                "speed_advisor_msgs/VehicleState" | "speed_advisor_msgs/msg/VehicleState" => false,
-                "nav_msgs/Odometry" | "nav_msgs/msg/Odometry" => true,
-                other => bail!(
-                    "parameter `vehicle_state_type` = {other}: must be speed_advisor_msgs/VehicleState or nav_msgs/Odometry"
-                ),
-            },
-        })
-    }
 }
 
 fn qos(reliable: bool, transient_local: bool, depth: usize) -> QosProfile {
@@ -201,23 +80,7 @@ fn level(status: AdviceStatus) -> u8 {
 
 /// Runs the node until Ctrl-C.
 pub fn run(args: &NodeArgs) -> Result<()> {
-    let mut ros = RosArgs::parse(&args.ros_args).context("parsing --ros-args")?;
-    let mut files: Vec<String> = args
-        .params
-        .iter()
-        .map(|p| p.display().to_string())
-        .collect();
-    files.extend(ros.params_files.clone());
-    let node_name = ros
-        .node_name
-        .clone()
-        .unwrap_or_else(|| "speed_advisor".into());
-    for f in files {
-        let text =
-            std::fs::read_to_string(&f).with_context(|| format!("reading parameters file {f}"))?;
-        ros.merge_file(&text, &f, &node_name, true)?;
-    }
-    let settings = Settings::from_args(&ros)?;
+    let settings = super::load_settings(args.params.as_deref(), &args.ros_args)?;
     let vehicle = Vehicle::load(&settings.vehicle)
         .with_context(|| format!("parameter `vehicle` = {}", settings.vehicle))?;
     let powertrain = Powertrain::load(&settings.map, &vehicle.motor)
@@ -236,7 +99,7 @@ pub fn run(args: &NodeArgs) -> Result<()> {
     runtime.block_on(serve(settings, advisor, domain_id))
 }
 
-async fn serve(settings: Settings, mut advisor: Advisor, domain_id: u16) -> Result<()> {
+async fn serve(settings: NodeSettings, mut advisor: Advisor, domain_id: u16) -> Result<()> {
     let context = Context::with_options(ContextOptions::new().domain_id(domain_id))
         .map_err(|e| anyhow!("DDS: {e:?}"))?;
     let mut node = context
