@@ -16,6 +16,7 @@
 //! code does no I/O and reads no clock: time comes in through [`sqp::Stopwatch`].
 #![warn(missing_docs)]
 pub mod advisor;
+pub mod bag;
 pub mod cycle;
 pub mod dp;
 pub mod energy;
@@ -25,8 +26,10 @@ pub mod params;
 pub mod planner;
 pub mod problem;
 pub mod profile;
+pub mod replay;
 pub mod report;
 pub mod settings;
+pub mod sim;
 pub mod sqp;
 pub mod study;
 pub mod typical;

@@ -4,6 +4,8 @@
 mod evaluate;
 mod export;
 mod node;
+mod replay;
+mod simulate;
 mod solve;
 mod study;
 
@@ -39,6 +41,13 @@ enum Command {
     /// Run the ROS 2 node: listen to the stop target and the vehicle state, publish the
     /// advised speed profile and the energy prediction.
     Node(node::NodeArgs),
+    /// Replay a recorded rosbag2 (MCAP or sqlite3) through the advisor in recorded time;
+    /// write every input message and the advice to a new MCAP bag.
+    Replay(replay::ReplayArgs),
+    /// Drive a route of stops in closed loop with a simulated vehicle and driver; report
+    /// energy against the typical profile and the open-loop optimum, optionally record
+    /// a bag.
+    Simulate(simulate::SimulateArgs),
 }
 
 /// Runs a parsed command line.
@@ -49,6 +58,8 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Evaluate(a) => evaluate::run(&a),
         Command::Export(a) => export::run(&a),
         Command::Node(a) => node::run(&a),
+        Command::Replay(a) => replay::run(&a),
+        Command::Simulate(a) => simulate::run(&a),
     }
 }
 
