@@ -200,15 +200,31 @@ impl Recorder {
         })
     }
 
-    /// Declares an input topic of the output bag.
+    /// Declares an input topic of the output bag. An input on one of the advisor's
+    /// output topics (a bag recorded with a node running) is written under
+    /// `/recorded<topic>`, so that the recorded and the replayed advice stay apart.
     pub fn add_input_topic(
         &mut self,
         topic: &str,
         type_name: &str,
         definition: Option<&str>,
     ) -> Result<()> {
+        let clash = self
+            .replayer
+            .output_topics()
+            .iter()
+            .any(|t| t.name == topic);
+        let written = if clash {
+            let renamed = format!("/recorded/{}", topic.trim_start_matches('/'));
+            self.warnings.push(format!(
+                "the input has the advisor's output topic {topic}: its recorded messages are written as {renamed}"
+            ));
+            renamed
+        } else {
+            topic.to_string()
+        };
         if let Some(w) = self.writer.as_mut() {
-            let id = w.add_topic(topic, type_name, definition, Qos::DEFAULT)?;
+            let id = w.add_topic(&written, type_name, definition, Qos::DEFAULT)?;
             self.in_topics.insert(topic.to_string(), id);
         }
         Ok(())
