@@ -1,6 +1,7 @@
 //! The command-line shell: argument parsing, file I/O, the wall clock and printing.
 //! All planning goes through the library ([`speed_advisor`]).
 
+mod display;
 mod evaluate;
 mod export;
 mod node;
