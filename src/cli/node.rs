@@ -4,6 +4,7 @@
 //! planning is in the library. ros2-client + tokio; QoS set explicitly on every topic
 //! (ros2-client's default subscription QoS is best effort, unlike ROS 2's).
 
+use super::display::{DisplayArgs, DisplayFeed, FrameBuilder};
 use super::WallClock;
 use anyhow::{anyhow, Context as _, Result};
 use clap::Args;
@@ -37,6 +38,8 @@ pub struct NodeArgs {
         value_name = "ROS_ARGS"
     )]
     ros_args: Vec<String>,
+    #[command(flatten)]
+    display: DisplayArgs,
 }
 
 fn qos(reliable: bool, transient_local: bool, depth: usize) -> QosProfile {
@@ -85,6 +88,10 @@ pub fn run(args: &NodeArgs) -> Result<()> {
         .with_context(|| format!("parameter `vehicle` = {}", settings.vehicle))?;
     let powertrain = Powertrain::load(&settings.map, &vehicle.motor)
         .with_context(|| format!("parameter `map` = {}", settings.map))?;
+    let display = args.display.start()?.map(|h| {
+        let builder = FrameBuilder::new(vehicle.clone(), powertrain.clone(), &settings.advisor);
+        DisplayFeed::new(h, builder)
+    });
     let advisor = Advisor::new(vehicle, powertrain, settings.advisor.clone())?;
     let domain_id: u16 = match std::env::var("ROS_DOMAIN_ID") {
         Ok(s) if !s.trim().is_empty() => s
@@ -96,10 +103,15 @@ pub fn run(args: &NodeArgs) -> Result<()> {
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()?;
-    runtime.block_on(serve(settings, advisor, domain_id))
+    runtime.block_on(serve(settings, advisor, domain_id, display))
 }
 
-async fn serve(settings: NodeSettings, mut advisor: Advisor, domain_id: u16) -> Result<()> {
+async fn serve(
+    settings: NodeSettings,
+    mut advisor: Advisor,
+    domain_id: u16,
+    mut display: Option<DisplayFeed>,
+) -> Result<()> {
     let context = Context::with_options(ContextOptions::new().domain_id(domain_id))
         .map_err(|e| anyhow!("DDS: {e:?}"))?;
     let mut node = context
@@ -284,6 +296,7 @@ async fn serve(settings: NodeSettings, mut advisor: Advisor, domain_id: u16) -> 
                     let target = msg.to_advisor();
                     let t = now_for(sim_now, target.stamp_s);
                     last_stop_at = t;
+                    if let Some(d) = display.as_mut() { d.on_stop_target(t, &target); }
                     advisor.on_stop_target(t, &target, &clock)
                 }
                 Err(err) => { eprintln!("warn: StopTarget could not be read: {err:?}"); None }
@@ -292,6 +305,7 @@ async fn serve(settings: NodeSettings, mut advisor: Advisor, domain_id: u16) -> 
                 Ok(state) => {
                     let t = now_for(sim_now, state.stamp_s);
                     last_state_at = t;
+                    if let Some(d) = display.as_mut() { d.on_vehicle_state(&state); }
                     advisor.on_vehicle_state(t, &state, &clock)
                 }
                 Err(err) => { eprintln!("warn: VehicleState could not be read: {err:?}"); None }
@@ -301,6 +315,7 @@ async fn serve(settings: NodeSettings, mut advisor: Advisor, domain_id: u16) -> 
                     let state = odometry.to_advisor(&msg);
                     let t = now_for(sim_now, state.stamp_s);
                     last_state_at = t;
+                    if let Some(d) = display.as_mut() { d.on_vehicle_state(&state); }
                     advisor.on_vehicle_state(t, &state, &clock)
                 }
                 Err(err) => { eprintln!("warn: Odometry could not be read: {err:?}"); None }
@@ -334,6 +349,7 @@ async fn serve(settings: NodeSettings, mut advisor: Advisor, domain_id: u16) -> 
                             kv("solve_time_max_ms", format!("{:.3}", 1e3 * sorted.last().copied().unwrap_or(0.0))),
                             kv("stop_target_age_s", format!("{:.3}", t - last_stop_at)),
                             kv("vehicle_state_age_s", format!("{:.3}", t - last_state_at)),
+                            kv("display_viewers", display.as_ref().map_or(0, |d| d.handle().viewers()).to_string()),
                         ],
                     }],
                 };
@@ -344,6 +360,9 @@ async fn serve(settings: NodeSettings, mut advisor: Advisor, domain_id: u16) -> 
             }
         };
         let Some(a) = advice else { continue };
+        if let Some(d) = display.as_mut() {
+            d.on_advice(a.stamp_s, &a);
+        }
         if a.status != AdviceStatus::Optimal && a.status != AdviceStatus::Converging {
             eprintln!("{}: {} {}", a.stop_id, a.status.as_str(), a.detail);
         }
