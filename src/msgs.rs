@@ -4,9 +4,122 @@
 //!
 //! Each type lists its `.msg` fields in [`RosMessage::FIELDS`]; a test parses the files
 //! in `msg/msg/` and checks that they and these types agree.
+//!
+//! [`decode_cdr`] and [`encode_cdr`] turn a serialized ROS 2 message (the 4-byte
+//! encapsulation header, then the plain-CDR body) into one of these types and back, with
+//! the same CDR crate ros2-client uses on the wire; rosbag payloads are the same bytes.
 
 use crate::advisor::{self, Advice};
-use serde::{Deserialize, Serialize};
+use byteorder::{BigEndian, LittleEndian};
+use serde::{de::DeserializeOwned, Deserialize, Serialize};
+
+/// Length of the encapsulation header in front of every serialized message.
+pub const CDR_HEADER_LEN: usize = 4;
+
+/// Trailing bytes after a message body that [`decode_cdr`] accepts as padding (some
+/// writers pad the payload to a multiple of 4).
+pub const CDR_MAX_PADDING: usize = 3;
+
+/// A serialized message that could not be decoded (or a message that could not be
+/// encoded).
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum CdrError {
+    /// Fewer bytes than the encapsulation header.
+    #[error("{type_name}: payload of {len} bytes is shorter than the 4-byte CDR encapsulation header")]
+    TooShort {
+        /// The message type.
+        type_name: &'static str,
+        /// Payload length, bytes.
+        len: usize,
+    },
+    /// The encapsulation is not plain CDR (XCDR1): for example XCDR2 or a parameter list.
+    #[error("{type_name}: encapsulation {kind:#06x} is not plain CDR (0x0000 big-endian or 0x0001 little-endian)")]
+    Encapsulation {
+        /// The message type.
+        type_name: &'static str,
+        /// The representation identifier (bytes 0–1 of the header, big-endian).
+        kind: u16,
+    },
+    /// The body does not decode as the type: too short, a length running past the end,
+    /// bad UTF-8, a bad boolean, …
+    #[error("{type_name}: CDR body: {source}")]
+    Body {
+        /// The message type.
+        type_name: &'static str,
+        /// The decoder's error.
+        #[source]
+        source: cdr_encoding::Error,
+    },
+    /// More bytes follow the message than padding allows: likely another type.
+    #[error("{type_name}: {extra} bytes after the message (at most 3 bytes of padding are allowed)")]
+    TrailingBytes {
+        /// The message type.
+        type_name: &'static str,
+        /// Bytes left over.
+        extra: usize,
+    },
+}
+
+fn short_type_name<T>() -> &'static str {
+    let full = std::any::type_name::<T>();
+    full.rsplit("::").next().unwrap_or(full)
+}
+
+/// Decodes one serialized message: the 4-byte encapsulation header (`00 01` plain CDR
+/// little-endian, `00 00` big-endian; the two option bytes are ignored), then the body,
+/// aligned from the byte after the header. Up to [`CDR_MAX_PADDING`] trailing bytes are
+/// accepted.
+///
+/// Never panics, and allocates no more than the input can fill: string and sequence
+/// lengths are checked against the bytes that remain before anything is reserved for
+/// them (the decoder reads strings only when they fit, and grows sequences element by
+/// element, failing at the first element past the end), so a sequence length of 2³² in
+/// a 20-byte payload is an error, not a 32 GiB allocation.
+///
+/// ```
+/// use speed_advisor::msgs::{decode_cdr, encode_cdr, CdrError, Float64};
+/// let bytes = encode_cdr(&Float64 { data: 2.5 }).unwrap();
+/// assert_eq!(&bytes[..4], &[0, 1, 0, 0]);
+/// assert_eq!(decode_cdr::<Float64>(&bytes).unwrap().data, 2.5);
+/// assert!(matches!(decode_cdr::<Float64>(&bytes[..6]), Err(CdrError::Body { .. })));
+/// ```
+pub fn decode_cdr<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, CdrError> {
+    let type_name = short_type_name::<T>();
+    if bytes.len() < CDR_HEADER_LEN {
+        return Err(CdrError::TooShort {
+            type_name,
+            len: bytes.len(),
+        });
+    }
+    let kind = u16::from_be_bytes([bytes[0], bytes[1]]);
+    let body = &bytes[CDR_HEADER_LEN..];
+    let decoded = match kind {
+        0x0001 => cdr_encoding::from_bytes::<T, LittleEndian>(body),
+        0x0000 => cdr_encoding::from_bytes::<T, BigEndian>(body),
+        _ => return Err(CdrError::Encapsulation { type_name, kind }),
+    };
+    let (msg, used) = decoded.map_err(|source| CdrError::Body { type_name, source })?;
+    let extra = body.len().saturating_sub(used);
+    if extra > CDR_MAX_PADDING {
+        return Err(CdrError::TrailingBytes { type_name, extra });
+    }
+    Ok(msg)
+}
+
+/// Encodes a message as plain CDR, little-endian, with its encapsulation header
+/// (`00 01 00 00`): what a ROS 2 publisher sends and a rosbag stores.
+pub fn encode_cdr<T: Serialize>(msg: &T) -> Result<Vec<u8>, CdrError> {
+    let body =
+        cdr_encoding::to_vec::<T, LittleEndian>(msg).map_err(|source| CdrError::Body {
+            type_name: short_type_name::<T>(),
+            source,
+        })?;
+    let mut out = Vec::with_capacity(CDR_HEADER_LEN + body.len());
+    out.extend_from_slice(&[0, 1, 0, 0]);
+    out.extend_from_slice(&body);
+    Ok(out)
+}
 
 /// A ROS message type: its full name and its fields as `(ROS type, name)` in order.
 pub trait RosMessage {
@@ -498,6 +611,63 @@ mod tests {
         assert_eq!((a.speed_mps, a.odometer_m), (2.0, 0.0));
         let b = tr.to_advisor(&mk(2.0, 3.0, 4.0, 4.0));
         assert!((b.odometer_m - 5.0).abs() < 1e-12 && (b.accel_mps2 - 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn cdr_round_trips_both_byte_orders_and_padding() {
+        let m = StopTarget {
+            header: Header {
+                stamp: Time::from_secs_f64(3.5),
+                frame_id: "map".into(),
+            },
+            stop_id: 7,
+            distance_m: 350.0,
+            avg_speed_mps: 7.0,
+            arrival_time: Time::default(),
+            speed_limit_mps: 20.0,
+        };
+        let mut bytes = encode_cdr(&m).unwrap();
+        assert_eq!(decode_cdr::<StopTarget>(&bytes).unwrap(), m);
+        bytes.extend_from_slice(&[0, 0, 0]);
+        assert_eq!(decode_cdr::<StopTarget>(&bytes).unwrap(), m, "3 bytes of padding");
+        bytes.push(0);
+        let e = decode_cdr::<StopTarget>(&bytes).unwrap_err();
+        assert!(matches!(e, CdrError::TrailingBytes { extra: 4, .. }), "{e}");
+        // Big-endian: header 00 00, body in network order.
+        let mut be = vec![0, 0, 0, 0];
+        be.extend(cdr_encoding::to_vec::<_, BigEndian>(&Float64 { data: -1.25 }).unwrap());
+        assert_eq!(decode_cdr::<Float64>(&be).unwrap().data, -1.25);
+    }
+
+    #[test]
+    fn cdr_rejects_other_encodings_and_short_input() {
+        let e = decode_cdr::<Clock>(&[0, 1]).unwrap_err();
+        assert!(matches!(e, CdrError::TooShort { len: 2, .. }), "{e}");
+        let e = decode_cdr::<Clock>(&[0, 7, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0]).unwrap_err();
+        assert!(e.to_string().contains("0x0007") && e.to_string().contains("Clock"), "{e}");
+        let e = decode_cdr::<Clock>(&[0, 1, 0, 0, 1, 0]).unwrap_err();
+        assert!(matches!(e, CdrError::Body { .. }), "{e}");
+    }
+
+    #[test]
+    fn cdr_huge_lengths_fail_without_allocating() {
+        // A SpeedProfile whose first sequence claims 2^32 - 1 elements, and a string
+        // claiming 4 GiB: both must fail at once (no allocation of that size).
+        let mut p = encode_cdr(&SpeedProfile::default()).unwrap();
+        // Layout: header(4) stamp(8) frame_id len(4)+NUL(1)+pad(3) stop_id(4) pad(4) dt(8)
+        // then the u32 count of speeds_mps.
+        let at = CDR_HEADER_LEN + 8 + 8 + 4 + 4 + 8;
+        assert_eq!(&p[at..at + 4], &[0, 0, 0, 0]);
+        p[at..at + 4].copy_from_slice(&u32::MAX.to_le_bytes());
+        let t = std::time::Instant::now();
+        assert!(matches!(
+            decode_cdr::<SpeedProfile>(&p),
+            Err(CdrError::Body { .. })
+        ));
+        let mut s = encode_cdr(&Header::default()).unwrap();
+        s[12..16].copy_from_slice(&u32::MAX.to_le_bytes());
+        assert!(matches!(decode_cdr::<Header>(&s), Err(CdrError::Body { .. })));
+        assert!(t.elapsed() < std::time::Duration::from_secs(1));
     }
 
     #[test]
