@@ -472,6 +472,30 @@ impl Advisor {
         } else {
             self.config.default_speed_limit_mps
         };
+        let same = self.segment.as_ref().filter(|s| s.stop_id == msg.stop_id);
+        let arrival_s = match same {
+            Some(seg) => seg.arrival_s,
+            None if has_arrival => msg.arrival_time_s,
+            None => now_s + msg.distance_m / msg.avg_speed_mps,
+        };
+        // A plan has at most MAX_STEPS steps: a stop further away in time, or in distance
+        // at the speed limit (with room for the slower average), cannot be planned.
+        let horizon_s = crate::problem::MAX_STEPS as f64 * self.config.dt_s;
+        let v_fast = limit.min(self.vehicle.top_speed_mps());
+        if arrival_s - now_s > horizon_s || msg.distance_m / v_fast > 0.5 * horizon_s {
+            return Some(self.status_only(
+                now_s,
+                AdviceStatus::InvalidInput,
+                format!(
+                    "StopTarget.distance_m = {} (stop {}, arrival in {:.0} s) is too far to plan: more than {} steps of {} s",
+                    msg.distance_m,
+                    msg.stop_id,
+                    arrival_s - now_s,
+                    crate::problem::MAX_STEPS,
+                    self.config.dt_s
+                ),
+            ));
+        }
         let odometer = self.last_state.map(|(s, _)| s.odometer_m);
         match self.segment.as_mut() {
             Some(seg) if seg.stop_id == msg.stop_id => {
@@ -481,11 +505,6 @@ impl Advisor {
                 None
             }
             _ => {
-                let arrival_s = if has_arrival {
-                    msg.arrival_time_s
-                } else {
-                    now_s + msg.distance_m / msg.avg_speed_mps
-                };
                 let avg = msg.distance_m / (arrival_s - now_s).max(1e-3);
                 let typical_energy_j = self.typical_energy(msg.distance_m, avg, limit);
                 self.segment = Some(Segment {
@@ -507,7 +526,10 @@ impl Advisor {
     }
 
     fn typical_energy(&self, distance_m: f64, avg_speed_mps: f64, limit: f64) -> f64 {
-        let n = ((distance_m / avg_speed_mps / self.config.dt_s).round() as usize).max(2);
+        // Capped like a plan (a segment of 1e12 m must not allocate 1e12 steps): beyond
+        // MAX_STEPS the typical profile is evaluated on a coarser grid.
+        let n = ((distance_m / avg_speed_mps / self.config.dt_s).round() as usize)
+            .clamp(2, crate::problem::MAX_STEPS);
         let Ok(t) = TypicalProfile::build(
             &self.cycle,
             distance_m.max(1.0),
@@ -699,11 +721,16 @@ impl Advisor {
                 }
                 speeds.push((v - d).max(0.0));
             }
+            if speeds.len() < 2 {
+                speeds.push(0.0); // at rest already: still a profile of one step
+            }
             let profile = SpeedProfile::new(self.config.dt_s, speeds);
             let overshoot = profile.distance_m() - x_r;
             // Within the arrival tolerance this is the end of a normal stop (the optimal
             // plan brakes at the limit, so tracking errors of centimetres land here).
-            let status = if overshoot <= self.config.arrival_tolerance_m {
+            // (A braking profile that stops short of the stop — the problem failed for
+            // another reason, e.g. a stop too far away to plan — is never normal.)
+            let status = if overshoot.abs() <= self.config.arrival_tolerance_m {
                 AdviceStatus::Converging
             } else {
                 AdviceStatus::Unreachable
