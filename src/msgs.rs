@@ -26,7 +26,9 @@ pub const CDR_MAX_PADDING: usize = 3;
 #[non_exhaustive]
 pub enum CdrError {
     /// Fewer bytes than the encapsulation header.
-    #[error("{type_name}: payload of {len} bytes is shorter than the 4-byte CDR encapsulation header")]
+    #[error(
+        "{type_name}: payload of {len} bytes is shorter than the 4-byte CDR encapsulation header"
+    )]
     TooShort {
         /// The message type.
         type_name: &'static str,
@@ -52,7 +54,9 @@ pub enum CdrError {
         source: cdr_encoding::Error,
     },
     /// More bytes follow the message than padding allows: likely another type.
-    #[error("{type_name}: {extra} bytes after the message (at most 3 bytes of padding are allowed)")]
+    #[error(
+        "{type_name}: {extra} bytes after the message (at most 3 bytes of padding are allowed)"
+    )]
     TrailingBytes {
         /// The message type.
         type_name: &'static str,
@@ -110,11 +114,10 @@ pub fn decode_cdr<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, CdrError> {
 /// Encodes a message as plain CDR, little-endian, with its encapsulation header
 /// (`00 01 00 00`): what a ROS 2 publisher sends and a rosbag stores.
 pub fn encode_cdr<T: Serialize>(msg: &T) -> Result<Vec<u8>, CdrError> {
-    let body =
-        cdr_encoding::to_vec::<T, LittleEndian>(msg).map_err(|source| CdrError::Body {
-            type_name: short_type_name::<T>(),
-            source,
-        })?;
+    let body = cdr_encoding::to_vec::<T, LittleEndian>(msg).map_err(|source| CdrError::Body {
+        type_name: short_type_name::<T>(),
+        source,
+    })?;
     let mut out = Vec::with_capacity(CDR_HEADER_LEN + body.len());
     out.extend_from_slice(&[0, 1, 0, 0]);
     out.extend_from_slice(&body);
@@ -629,7 +632,11 @@ mod tests {
         let mut bytes = encode_cdr(&m).unwrap();
         assert_eq!(decode_cdr::<StopTarget>(&bytes).unwrap(), m);
         bytes.extend_from_slice(&[0, 0, 0]);
-        assert_eq!(decode_cdr::<StopTarget>(&bytes).unwrap(), m, "3 bytes of padding");
+        assert_eq!(
+            decode_cdr::<StopTarget>(&bytes).unwrap(),
+            m,
+            "3 bytes of padding"
+        );
         bytes.push(0);
         let e = decode_cdr::<StopTarget>(&bytes).unwrap_err();
         assert!(matches!(e, CdrError::TrailingBytes { extra: 4, .. }), "{e}");
@@ -644,7 +651,10 @@ mod tests {
         let e = decode_cdr::<Clock>(&[0, 1]).unwrap_err();
         assert!(matches!(e, CdrError::TooShort { len: 2, .. }), "{e}");
         let e = decode_cdr::<Clock>(&[0, 7, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0]).unwrap_err();
-        assert!(e.to_string().contains("0x0007") && e.to_string().contains("Clock"), "{e}");
+        assert!(
+            e.to_string().contains("0x0007") && e.to_string().contains("Clock"),
+            "{e}"
+        );
         let e = decode_cdr::<Clock>(&[0, 1, 0, 0, 1, 0]).unwrap_err();
         assert!(matches!(e, CdrError::Body { .. }), "{e}");
     }
@@ -666,7 +676,10 @@ mod tests {
         ));
         let mut s = encode_cdr(&Header::default()).unwrap();
         s[12..16].copy_from_slice(&u32::MAX.to_le_bytes());
-        assert!(matches!(decode_cdr::<Header>(&s), Err(CdrError::Body { .. })));
+        assert!(matches!(
+            decode_cdr::<Header>(&s),
+            Err(CdrError::Body { .. })
+        ));
         assert!(t.elapsed() < std::time::Duration::from_secs(1));
     }
 
