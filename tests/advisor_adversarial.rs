@@ -145,7 +145,7 @@ fn finite(a: &Advice) -> bool {
 fn check_plan(a: &Advice, car: &Vehicle, pt: &Powertrain, limit: f64) -> Result<(), String> {
     let v = &a.speeds_mps;
     let d = &a.distances_to_go_m;
-    if v.len() < 2 || v.len() != d.len() || !(a.dt_s > 0.0) {
+    if v.len() < 2 || v.len() != d.len() || a.dt_s.is_nan() || a.dt_s <= 0.0 {
         return Err(format!(
             "shape: {} speeds, {} distances, dt {}",
             v.len(),
@@ -451,7 +451,7 @@ proptest! {
 /// Regression cases found by the property test, kept as plain tests.
 #[test]
 fn huge_distance_is_not_planned_as_a_valid_plan() {
-    let (mut adv, car, pt) = advisor();
+    let (mut adv, _, _) = advisor();
     let _ = adv.on_vehicle_state(
         1.0,
         &VehicleState {

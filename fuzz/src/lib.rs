@@ -18,8 +18,11 @@ use speed_advisor::params::RosArgs;
 use speed_advisor::settings::NodeSettings;
 use speed_advisor::Vehicle;
 
+/// A target's check: panics on a failure.
+pub type Check = fn(&[u8]);
+
 /// Every target by name, with its check (the corpus test iterates this).
-pub const TARGETS: &[(&str, fn(&[u8]))] = &[
+pub const TARGETS: &[(&str, Check)] = &[
     ("cdr_stop_target", cdr_stop_target),
     ("cdr_vehicle_state", cdr_vehicle_state),
     ("cdr_odometry", cdr_odometry),
