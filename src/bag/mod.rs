@@ -21,12 +21,11 @@
 //! up to its last complete chunk. Output is deterministic: the same calls give the same
 //! bytes.
 
-mod cdr;
 pub mod definitions;
 mod mcap_io;
 mod sqlite;
 
-pub use cdr::{decode, encode, CdrError};
+pub use crate::msgs::{decode_cdr as decode, CdrError};
 pub use mcap_io::{read_mcap, BagWriter, WriteSummary, CHUNK_SIZE};
 pub use sqlite::read_sqlite;
 
@@ -187,6 +186,13 @@ impl Bag {
             }));
         self.warnings.extend(other.warnings);
     }
+}
+
+/// Encodes one of the project's message types as little-endian CDR with its header
+/// ([`crate::msgs::encode_cdr`]; these plain structs always encode — should one not, the
+/// payload is the bare header, which every reader rejects as a short message).
+pub fn encode<T: serde::Serialize>(value: &T) -> Vec<u8> {
+    crate::msgs::encode_cdr(value).unwrap_or_else(|_| vec![0, 1, 0, 0])
 }
 
 const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
