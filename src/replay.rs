@@ -112,6 +112,17 @@ pub struct Replayer {
     /// Count of advice by status.
     status_counts: BTreeMap<&'static str, u64>,
     decode_errors: BTreeMap<String, (u64, String)>,
+    last_input: Option<LastInput>,
+}
+
+/// The input message the engine decoded last, in the advisor's terms (for shells that
+/// show it, such as the display).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LastInput {
+    /// A stop target.
+    StopTarget(crate::advisor::StopTarget),
+    /// A vehicle state (from `VehicleState` or `Odometry`).
+    VehicleState(crate::advisor::VehicleState),
 }
 
 fn ns_to_s(ns: u64) -> f64 {
@@ -162,6 +173,7 @@ impl Replayer {
             pending_target: None,
             status_counts: BTreeMap::new(),
             decode_errors: BTreeMap::new(),
+            last_input: None,
         })
     }
 
@@ -200,17 +212,20 @@ impl Replayer {
         let fed = match kind {
             InputKind::StopTarget => bag::decode::<StopTarget>(data).map(|m| {
                 let t = m.to_advisor();
+                self.last_input = Some(LastInput::StopTarget(t));
                 if self.advisor.stop_id() != Some(t.stop_id) {
                     self.pending_target = Some((t.stop_id, t.distance_m, t.avg_speed_mps));
                 }
                 self.advisor.on_stop_target(now, &t, &NoClock)
             }),
             InputKind::VehicleState => bag::decode::<VehicleState>(data).map(|m| {
-                self.advisor
-                    .on_vehicle_state(now, &m.to_advisor(), &NoClock)
+                let s = m.to_advisor();
+                self.last_input = Some(LastInput::VehicleState(s));
+                self.advisor.on_vehicle_state(now, &s, &NoClock)
             }),
             InputKind::Odometry => bag::decode::<Odometry>(data).map(|m| {
                 let s = self.odometry.to_advisor(&m);
+                self.last_input = Some(LastInput::VehicleState(s));
                 self.advisor.on_vehicle_state(now, &s, &NoClock)
             }),
         };
@@ -336,6 +351,11 @@ impl Replayer {
         ) {
             s.fallbacks += 1;
         }
+    }
+
+    /// The input decoded by the last [`Replayer::input`] call that decoded one.
+    pub fn last_input(&self) -> Option<LastInput> {
+        self.last_input
     }
 
     /// Per-segment reports so far.

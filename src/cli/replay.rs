@@ -4,13 +4,14 @@
 //! A shell: bag I/O here and in [`speed_advisor::bag`], the advisor behind
 //! [`speed_advisor::replay::Replayer`].
 
+use super::display::{DisplayArgs, DisplayFeed, FrameBuilder};
 use super::{emit, load_settings};
 use anyhow::{Context, Result};
 use clap::Args;
 use serde::Serialize;
 use speed_advisor::bag::{self, definitions, BagWriter, Qos};
 use speed_advisor::map::Powertrain;
-use speed_advisor::replay::{Replayer, SegmentReport};
+use speed_advisor::replay::{LastInput, Replayer, SegmentReport};
 use speed_advisor::settings::NodeSettings;
 use speed_advisor::Vehicle;
 use std::fmt::Write as _;
@@ -36,6 +37,12 @@ pub struct ReplayArgs {
     /// Also write the summary as JSON to this file.
     #[arg(long, value_name = "FILE")]
     summary_json: Option<PathBuf>,
+    #[command(flatten)]
+    display: DisplayArgs,
+    /// Pace the replay at RATE × real time (default with --display: 1; without: as fast
+    /// as the CPU allows).
+    #[arg(long, value_name = "RATE")]
+    rate: Option<f64>,
     /// `--ros-args` followed by `-r from:=to`, `-p name:=value`, `--params-file FILE`.
     #[arg(
         trailing_var_arg = true,
@@ -155,15 +162,40 @@ pub struct Recorder {
     started: Instant,
     /// Warnings so far.
     pub warnings: Vec<String>,
+    display: Option<DisplayFeed>,
+    /// Wall seconds per recorded second (0: no pacing).
+    pace: f64,
+}
+
+/// Pacing from `--rate` and `--display`: wall seconds per recorded second (0: none).
+pub fn pace(rate: Option<f64>, display: bool) -> Result<f64> {
+    match rate {
+        Some(r) if !(r.is_finite() && r > 0.0) => {
+            anyhow::bail!("--rate {r} is invalid: must be a finite number > 0")
+        }
+        Some(r) => Ok(1.0 / r),
+        None if display => Ok(1.0),
+        None => Ok(0.0),
+    }
 }
 
 impl Recorder {
     /// A recorder with the node's settings, writing to `output` when given.
-    pub fn new(settings: &NodeSettings, output: Option<&Path>, overwrite: bool) -> Result<Self> {
+    pub fn new(
+        settings: &NodeSettings,
+        output: Option<&Path>,
+        overwrite: bool,
+        display: &DisplayArgs,
+        pace: f64,
+    ) -> Result<Self> {
         let vehicle = Vehicle::load(&settings.vehicle)
             .with_context(|| format!("parameter `vehicle` = {}", settings.vehicle))?;
         let powertrain = Powertrain::load(&settings.map, &vehicle.motor)
             .with_context(|| format!("parameter `map` = {}", settings.map))?;
+        let display = display.start()?.map(|h| {
+            let builder = FrameBuilder::new(vehicle.clone(), powertrain.clone(), &settings.advisor);
+            DisplayFeed::new(h, builder)
+        });
         let replayer = Replayer::new(settings, vehicle, powertrain)?;
         let mut writer = match output {
             Some(p) => Some(BagWriter::create(p, overwrite)?),
@@ -197,6 +229,8 @@ impl Recorder {
             last_ns: 0,
             started: Instant::now(),
             warnings: Vec::new(),
+            display,
+            pace,
         })
     }
 
@@ -240,7 +274,14 @@ impl Recorder {
         feed: bool,
     ) -> Result<Vec<speed_advisor::advisor::Advice>> {
         self.inputs += 1;
-        self.first_ns.get_or_insert(log_time_ns);
+        let first = *self.first_ns.get_or_insert(log_time_ns);
+        if self.pace > 0.0 {
+            let due = (log_time_ns.saturating_sub(first)) as f64 * 1e-9 * self.pace;
+            let ahead = due - self.started.elapsed().as_secs_f64();
+            if ahead > 0.0 {
+                std::thread::sleep(std::time::Duration::from_secs_f64(ahead.min(10.0)));
+            }
+        }
         self.last_ns = self.last_ns.max(log_time_ns);
         if let (Some(w), Some(&id)) = (self.writer.as_mut(), self.in_topics.get(topic)) {
             w.write(id, log_time_ns, data)?;
@@ -251,6 +292,17 @@ impl Recorder {
         let t0 = Instant::now();
         let produced = self.replayer.input(topic, log_time_ns, data);
         let elapsed = t0.elapsed().as_secs_f64();
+        if let Some(d) = self.display.as_mut() {
+            let now = log_time_ns as f64 * 1e-9;
+            match self.replayer.last_input() {
+                Some(LastInput::StopTarget(t)) => d.on_stop_target(now, &t),
+                Some(LastInput::VehicleState(s)) => d.on_vehicle_state(&s),
+                None => {}
+            }
+            for (a, _) in &produced {
+                d.on_advice(now, a);
+            }
+        }
         let mut out = Vec::with_capacity(produced.len());
         for (advice, msgs) in produced {
             if advice.status.has_plan() {
@@ -385,7 +437,14 @@ pub fn run(args: &ReplayArgs) -> Result<()> {
     let settings = load_settings(args.params.as_deref(), &args.ros_args)?;
     let input =
         bag::read(&args.input).with_context(|| format!("reading {}", args.input.display()))?;
-    let mut rec = Recorder::new(&settings, Some(&args.output), args.overwrite)?;
+    let pace = pace(args.rate, args.display.display.is_some())?;
+    let mut rec = Recorder::new(
+        &settings,
+        Some(&args.output),
+        args.overwrite,
+        &args.display,
+        pace,
+    )?;
     rec.warnings.extend(input.warnings.iter().cloned());
     // Which connections feed the advisor.
     let mut feed = vec![false; input.connections.len()];

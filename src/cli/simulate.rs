@@ -1,7 +1,8 @@
 //! `simulate`: a closed-loop drive of a route of stops, the advisor re-planning from the
 //! simulated vehicle; optionally recorded as a rosbag2 that `replay` accepts.
 
-use super::replay::{interrupt_flag, render, Recorder};
+use super::display::DisplayArgs;
+use super::replay::{interrupt_flag, pace, render, Recorder};
 use super::{emit, load_cycle, load_settings};
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -55,6 +56,12 @@ pub struct SimulateArgs {
     /// Also write the report as JSON to this file.
     #[arg(long, value_name = "FILE")]
     summary_json: Option<PathBuf>,
+    #[command(flatten)]
+    display: DisplayArgs,
+    /// Pace the drive at RATE × real time (default with --display: 1; without: as fast
+    /// as the CPU allows).
+    #[arg(long, value_name = "RATE")]
+    rate: Option<f64>,
     /// `--ros-args` followed by `-p name:=value` etc.
     #[arg(
         trailing_var_arg = true,
@@ -133,7 +140,14 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     config.driver.reaction_s = args.reaction;
     config.driver.noise_mps2 = args.noise;
     let mut sim = Simulator::new(vehicle, powertrain, route, config)?;
-    let mut rec = Recorder::new(&settings, args.output.as_deref(), args.overwrite)?;
+    let pace = pace(args.rate, args.display.display.is_some())?;
+    let mut rec = Recorder::new(
+        &settings,
+        args.output.as_deref(),
+        args.overwrite,
+        &args.display,
+        pace,
+    )?;
     let topics = rec.replayer.input_topics().to_vec();
     let (stop_topic, state_topic) = (topics[0].0.clone(), topics[1].0.clone());
     for (t, k) in &topics {
