@@ -7,7 +7,8 @@
 //! # Segments
 //! A [`StopTarget`] with a new stop id starts a segment: the arrival time is
 //! `now + X / v_avg` (or the target's own arrival time when it gives one). Later targets
-//! with the same id refine the remaining distance. On each [`VehicleState`] (at most once
+//! with the same id refine the remaining distance; once the segment has ended (arrived or
+//! passed), targets repeating its id are ignored. On each [`VehicleState`] (at most once
 //! per `replan_period_s`) the advisor re-plans from the current speed, the remaining
 //! distance `X_r = X_target − (odometer − odometer at the target)` and the remaining time
 //! `T_r = arrival − now`, warm-starting from the previous plan shifted by the elapsed time.
@@ -269,6 +270,9 @@ pub struct Advisor {
     last_stamp_s: f64,
     shown_speed_mps: f64,
     stale_reported: bool,
+    /// The stop id of the segment that ended last (arrived or passed): targets repeating
+    /// it are not a new segment.
+    ended_stop_id: Option<u32>,
 }
 
 fn check(
@@ -369,6 +373,7 @@ impl Advisor {
             last_stamp_s: f64::NEG_INFINITY,
             shown_speed_mps: 0.0,
             stale_reported: false,
+            ended_stop_id: None,
         })
     }
 
@@ -417,6 +422,7 @@ impl Advisor {
             );
             self.segment = None;
             self.last_state = None;
+            self.ended_stop_id = None;
             self.last_stamp_s = stamp_s;
             return Some(self.status_only(now_s, AdviceStatus::TimeWentBackwards, detail));
         }
@@ -495,6 +501,11 @@ impl Advisor {
                     self.config.dt_s
                 ),
             ));
+        }
+        if self.segment.is_none() && self.ended_stop_id == Some(msg.stop_id) {
+            // The ADAS keeps announcing the stop the vehicle has reached (or passed): that
+            // segment is over; only a new stop id starts the next one.
+            return None;
         }
         let odometer = self.last_state.map(|(s, _)| s.odometer_m);
         match self.segment.as_mut() {
@@ -642,6 +653,7 @@ impl Advisor {
                 seg.stop_id, -x_r
             );
             let a = self.status_only(now_s, AdviceStatus::StopPassed, detail);
+            self.ended_stop_id = Some(seg.stop_id);
             self.segment = None;
             return a;
         }
@@ -655,6 +667,7 @@ impl Advisor {
                 x_r.max(0.0)
             );
             let a = self.status_only(now_s, AdviceStatus::Arrived, detail);
+            self.ended_stop_id = Some(seg.stop_id);
             self.segment = None;
             return a;
         }

@@ -334,3 +334,22 @@ mod adversarial {
         }
     }
 }
+
+#[test]
+fn a_stop_reached_is_not_restarted_by_targets_repeating_its_id() {
+    let mut adv = advisor("type4");
+    let (arrived, _) = drive(&mut adv, 150.0, 6.0, 0.0);
+    let t = arrived.expect("arrives");
+    // The ADAS keeps announcing stop 7 (1 m to go) while the car stands at it.
+    let again = adv.on_stop_target(t + 0.5, &target(t + 0.5, 7, 1.0, 6.0), &NoClock);
+    assert!(again.is_none(), "{again:?}");
+    let odo = 150.0;
+    let idle = adv.on_vehicle_state(t + 1.0, &state(t + 1.0, 0.0, odo), &NoClock);
+    assert!(idle.is_none(), "no segment, no advice: {idle:?}");
+    assert_eq!(adv.stop_id(), None);
+    // The next stop starts a segment and gets a plan.
+    let next = adv
+        .on_stop_target(t + 2.0, &target(t + 2.0, 8, 200.0, 7.0), &NoClock)
+        .expect("a plan for the next stop");
+    assert!(next.status.has_plan() && next.stop_id == 8, "{next:?}");
+}
