@@ -57,7 +57,7 @@ pub fn read_mcap(bytes: &[u8]) -> Result<Bag, String> {
                     "MCAP damaged after {} message(s): {e}; the messages before the damage are used",
                     bag.messages.len()
                 ));
-                return Ok(bag);
+                break;
             }
         }
     }

@@ -8,6 +8,7 @@ use std::path::Path;
 
 /// Reads a `.db3` file. Fails when the file is not an sqlite3 rosbag2 database; a
 /// database damaged part-way gives the messages before the damage and a warning.
+/// Messages are in insertion order, not sorted.
 pub fn read_sqlite(path: &Path) -> Result<Bag, BagError> {
     let not_bag = |reason: String| BagError::NotABag {
         path: path.to_path_buf(),
@@ -22,6 +23,14 @@ pub fn read_sqlite(path: &Path) -> Result<Bag, BagError> {
         storage: Some(Storage::Sqlite3),
         ..Bag::default()
     };
+    // sqlite3 refuses a whole file whose header counts more pages than it holds (a
+    // recording cut short) unless the schema is writable; the connection is read-only,
+    // so this only lets it read the pages that are left.
+    if let Some(w) = truncation(path) {
+        bag.warnings.push(w);
+        db.pragma_update(None, "writable_schema", true)
+            .map_err(|e| not_bag(e.to_string()))?;
+    }
     // Definitions by type, when the bag has them (schema version 4 and later).
     let mut defs: BTreeMap<String, String> = BTreeMap::new();
     let has_defs: bool = db
@@ -88,8 +97,10 @@ pub fn read_sqlite(path: &Path) -> Result<Bag, BagError> {
             topics.insert(id, i);
         }
     }
+    // In insertion order (a table scan): a damaged page then ends the read after every
+    // message stored before it; the caller sorts by log time.
     let mut q = db
-        .prepare("SELECT topic_id, timestamp, data FROM messages ORDER BY timestamp, id")
+        .prepare("SELECT topic_id, timestamp, data FROM messages ORDER BY id")
         .map_err(|e| not_bag(format!("no rosbag2 `messages` table: {e}")))?;
     let mut rows = match q.query([]) {
         Ok(r) => r,
@@ -137,4 +148,75 @@ pub fn read_sqlite(path: &Path) -> Result<Bag, BagError> {
         ));
     }
     Ok(bag)
+}
+
+/// A warning if the file is shorter than its header says (a valid in-header size:
+/// the change counter matches the version-valid-for number).
+fn truncation(path: &Path) -> Option<String> {
+    use std::io::Read as _;
+    let mut head = [0u8; 100];
+    let mut f = std::fs::File::open(path).ok()?;
+    f.read_exact(&mut head).ok()?;
+    let len = f.metadata().ok()?.len();
+    let be32 = |i: usize| u32::from_be_bytes([head[i], head[i + 1], head[i + 2], head[i + 3]]);
+    let page_size = match u16::from_be_bytes([head[16], head[17]]) {
+        1 => 65536,
+        n => u64::from(n),
+    };
+    let expected = u64::from(be32(28)) * page_size;
+    (be32(24) == be32(92) && expected > len).then(|| {
+        format!("sqlite3 file is truncated ({len} of {expected} bytes); the messages on the pages left are used")
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A rosbag2 sqlite3 bag of `n` messages of 200 bytes on one topic.
+    fn write_db(path: &Path, n: i64) {
+        let db = Db::open(path).unwrap();
+        db.execute_batch(
+            "CREATE TABLE topics(id INTEGER PRIMARY KEY, name TEXT NOT NULL, type TEXT NOT NULL, \
+               serialization_format TEXT NOT NULL, offered_qos_profiles TEXT NOT NULL);
+             CREATE TABLE messages(id INTEGER PRIMARY KEY, topic_id INTEGER NOT NULL, \
+               timestamp INTEGER NOT NULL, data BLOB NOT NULL);
+             CREATE INDEX timestamp_idx ON messages (timestamp ASC);
+             INSERT INTO topics VALUES (1, '/t', 'std_msgs/msg/Float64', 'cdr', '');",
+        )
+        .unwrap();
+        for i in 0..n {
+            db.execute(
+                "INSERT INTO messages (topic_id, timestamp, data) VALUES (1, ?1, ?2)",
+                (i * 1000, vec![i as u8; 200]),
+            )
+            .unwrap();
+        }
+    }
+
+    #[test]
+    fn a_truncated_database_gives_the_messages_left_and_a_warning() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("bag.db3");
+        write_db(&path, 400);
+        assert_eq!(read_sqlite(&path).unwrap().messages.len(), 400);
+        // Cut at 60 %, on a page boundary: sqlite3 alone calls the whole file malformed.
+        // (A cut inside a page leaves that page's missing cells as rows of NULLs, skipped
+        // with a warning each.)
+        let bytes = std::fs::read(&path).unwrap();
+        let page = 4096;
+        std::fs::write(&path, &bytes[..bytes.len() * 6 / 10 / page * page]).unwrap();
+        let bag = read_sqlite(&path).unwrap();
+        let n = bag.messages.len();
+        assert!(n > 0 && n < 400, "{n} messages");
+        for (i, m) in bag.messages.iter().enumerate() {
+            assert_eq!(m.log_time_ns, i as u64 * 1000);
+            assert_eq!(m.data, vec![i as u8; 200]);
+        }
+        assert!(
+            bag.warnings.iter().any(|w| w.contains("truncated")),
+            "{:?}",
+            bag.warnings
+        );
+    }
 }
