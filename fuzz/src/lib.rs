@@ -5,13 +5,14 @@
 //! Each check must not panic on any input; where the input is accepted it also checks
 //! what an accepted input promises (a decoded message re-encodes to a payload that
 //! decodes to the same bytes; a loaded map evaluates to finite values; a loaded vehicle
-//! validates). Hangs and unbounded allocation are caught by libFuzzer's `-timeout` and
+//! validates; a bag read from any bytes has consistent connection indices). Hangs and unbounded allocation are caught by libFuzzer's `-timeout` and
 //! `-rss_limit_mb`/`-malloc_limit_mb` (set in `scripts/fuzz`).
 //!
 //! To add a target: a function here, a three-line file in `fuzz_targets/`, a `[[bin]]`
 //! in `Cargo.toml`, a seed directory `corpus/<name>/`, and its name in [`TARGETS`].
 
 use serde::{de::DeserializeOwned, Serialize};
+use speed_advisor::bag::{self, Bag};
 use speed_advisor::map::EfficiencyMap;
 use speed_advisor::msgs::{self, decode_cdr, encode_cdr};
 use speed_advisor::params::RosArgs;
@@ -30,6 +31,8 @@ pub const TARGETS: &[(&str, Check)] = &[
     ("params_file", params_file),
     ("map_csv", map_csv),
     ("vehicle_yaml", vehicle_yaml),
+    ("bag_mcap", bag_mcap),
+    ("bag_sqlite", bag_sqlite),
 ];
 
 /// Decodes; if accepted, re-encodes and checks the round trip is a fixed point.
@@ -147,5 +150,48 @@ pub fn vehicle_yaml(data: &[u8]) {
     if let Ok(v) = Vehicle::from_yaml(text, "fuzz.yaml") {
         assert!(v.validate().is_ok());
         assert!(v.top_speed_mps().is_finite());
+    }
+}
+
+/// What every bag the readers return promises: each message names one of its
+/// connections.
+fn check_bag(bag: &Bag) {
+    for m in &bag.messages {
+        assert!(
+            m.connection < bag.connections.len(),
+            "message names connection {} of {}",
+            m.connection,
+            bag.connections.len()
+        );
+    }
+}
+
+/// An MCAP file from memory ([`bag::read_mcap`]): damage is a warning or an error,
+/// never a panic.
+pub fn bag_mcap(data: &[u8]) {
+    if let Ok(b) = bag::read_mcap(data) {
+        check_bag(&b);
+    }
+}
+
+/// A rosbag2 sqlite3 database ([`bag::read_sqlite`]), written to a scratch file first
+/// (sqlite3 reads files). The scratch file and any journal sqlite3 leaves are removed.
+pub fn bag_sqlite(data: &[u8]) {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static N: AtomicU64 = AtomicU64::new(0);
+    let path = std::env::temp_dir().join(format!(
+        "speed-advisor-fuzz-{}-{}.db3",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    ));
+    std::fs::write(&path, data).expect("scratch file");
+    let result = bag::read_sqlite(&path);
+    for suffix in ["", "-journal", "-wal", "-shm"] {
+        let mut p = path.clone().into_os_string();
+        p.push(suffix);
+        let _ = std::fs::remove_file(p);
+    }
+    if let Ok(b) = result {
+        check_bag(&b);
     }
 }
