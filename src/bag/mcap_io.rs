@@ -1,7 +1,6 @@
 //! MCAP storage: reading (tolerant of damage) and writing (rosbag2 layout).
 
 use super::{Bag, BagError, BagMessage, Connection, Qos, Storage};
-use mcap::read::{MessageStream, Options};
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
@@ -11,61 +10,121 @@ use std::path::{Path, PathBuf};
 /// loses at most this much.
 pub const CHUNK_SIZE: u64 = 64 * 1024;
 
-/// Reads an MCAP file from memory. Fails only when not even the start is readable;
-/// damage later ends the read with a warning.
+/// The largest record, chunk or decompressed chunk the reader accepts: 256 × the file's
+/// size, at least 1 MiB and at most 128 MiB. A corrupt length therefore fails instead of
+/// reserving memory for it (the mcap crate's `MessageStream` reserved whatever length a
+/// chunk's record claimed: 2⁵² bytes in one fuzzed file).
+fn record_limit(file_len: usize) -> usize {
+    file_len.saturating_mul(256).clamp(1 << 20, 128 << 20)
+}
+
+/// Reads an MCAP file from memory with the mcap crate's sans-io reader and a bounded
+/// record length ([`record_limit`]). Fails only when not even the start is readable;
+/// damage later ends the read with a warning, keeping every message before it.
 pub fn read_mcap(bytes: &[u8]) -> Result<Bag, String> {
-    let stream = MessageStream::new_with_options(bytes, Options::IgnoreEndMagic.into())
-        .map_err(|e| e.to_string())?;
+    use mcap::records::Record;
+    use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+    if !bytes.starts_with(super::MCAP_MAGIC) {
+        return Err("no MCAP magic at the start".into());
+    }
+    let mut reader = LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            .with_skip_end_magic(true)
+            .with_record_length_limit(record_limit(bytes.len())),
+    );
     let mut bag = Bag {
         storage: Some(Storage::Mcap),
         ..Bag::default()
     };
+    // Schema id → (name, encoding, text); channel id → (topic, schema id, encoding).
+    let mut schemas: BTreeMap<u16, (String, String, Vec<u8>)> = BTreeMap::new();
+    let mut channels: BTreeMap<u16, (String, u16, String)> = BTreeMap::new();
     let mut by_channel: BTreeMap<u16, usize> = BTreeMap::new();
-    for item in stream {
-        match item {
-            Ok(m) => {
-                let ch = &m.channel;
-                let conn = match by_channel.get(&ch.id) {
-                    Some(&i) => i,
-                    None => {
-                        let (type_name, definition) = match &ch.schema {
-                            Some(s) => (
-                                s.name.clone(),
-                                (s.encoding == "ros2msg")
-                                    .then(|| String::from_utf8_lossy(&s.data).into_owned()),
-                            ),
-                            None => (String::new(), None),
-                        };
-                        let i = bag.intern(Connection {
-                            topic: ch.topic.clone(),
-                            type_name,
-                            encoding: ch.message_encoding.clone(),
-                            definition,
-                        });
-                        by_channel.insert(ch.id, i);
-                        i
+    let mut pos = 0usize;
+    let mut unknown_channel = 0usize;
+    let mut damage: Option<String> = None;
+    while let Some(event) = reader.next_event() {
+        match event {
+            Ok(LinearReadEvent::ReadRequest(n)) => {
+                let k = n.min(bytes.len() - pos);
+                reader.insert(k).copy_from_slice(&bytes[pos..pos + k]);
+                reader.notify_read(k);
+                pos += k;
+            }
+            Ok(LinearReadEvent::Record { opcode, data }) => {
+                match mcap::parse_record(opcode, data) {
+                    Ok(Record::Schema { header, data }) => {
+                        schemas
+                            .insert(header.id, (header.name, header.encoding, data.into_owned()));
                     }
-                };
-                bag.messages.push(BagMessage {
-                    connection: conn,
-                    log_time_ns: m.log_time,
-                    data: m.data.into_owned(),
-                });
+                    Ok(Record::Channel(c)) => {
+                        channels.insert(c.id, (c.topic, c.schema_id, c.message_encoding));
+                    }
+                    Ok(Record::Message { header, data }) => {
+                        let conn = match by_channel.get(&header.channel_id) {
+                            Some(&i) => i,
+                            None => {
+                                let Some((topic, schema_id, encoding)) =
+                                    channels.get(&header.channel_id)
+                                else {
+                                    unknown_channel += 1;
+                                    continue;
+                                };
+                                let (type_name, definition) = match schemas.get(schema_id) {
+                                    Some((name, enc, text)) => (
+                                        name.clone(),
+                                        (enc == "ros2msg")
+                                            .then(|| String::from_utf8_lossy(text).into_owned()),
+                                    ),
+                                    None => (String::new(), None),
+                                };
+                                let i = bag.intern(Connection {
+                                    topic: topic.clone(),
+                                    type_name,
+                                    encoding: encoding.clone(),
+                                    definition,
+                                });
+                                by_channel.insert(header.channel_id, i);
+                                i
+                            }
+                        };
+                        bag.messages.push(BagMessage {
+                            connection: conn,
+                            log_time_ns: header.log_time,
+                            data: data.into_owned(),
+                        });
+                    }
+                    Ok(_) => {}
+                    Err(e) => {
+                        damage = Some(e.to_string());
+                        break;
+                    }
+                }
             }
             Err(e) => {
-                bag.warnings.push(format!(
-                    "MCAP damaged after {} message(s): {e}; the messages before the damage are used",
-                    bag.messages.len()
-                ));
+                damage = Some(e.to_string());
                 break;
             }
         }
     }
-    if !bytes.ends_with(super::MCAP_MAGIC) || bytes.len() < 2 * super::MCAP_MAGIC.len() {
+    if unknown_channel > 0 {
         bag.warnings.push(format!(
+            "{unknown_channel} message(s) name a channel the file never defines; skipped"
+        ));
+    }
+    let truncated =
+        !bytes.ends_with(super::MCAP_MAGIC) || bytes.len() < 2 * super::MCAP_MAGIC.len();
+    match damage {
+        Some(e) => bag.warnings.push(format!(
+            "MCAP damaged{} after {} message(s): {e}; the messages before the damage are used",
+            if truncated { " (truncated)" } else { "" },
+            bag.messages.len()
+        )),
+        None if truncated => bag.warnings.push(format!(
             "MCAP file is truncated (no end magic); {} message(s) read before the end",
             bag.messages.len()
-        ));
+        )),
+        None => {}
     }
     Ok(bag)
 }
