@@ -19,6 +19,7 @@ pub mod advisor;
 pub mod bag;
 pub mod cycle;
 pub mod dp;
+pub mod drive;
 pub mod energy;
 pub mod map;
 pub mod msgs;

@@ -84,9 +84,9 @@ impl Default for FigureOptions {
     }
 }
 
-const LABEL_FONT: (&str, u32) = ("sans-serif", 12);
-const DESC_FONT: (&str, u32) = ("sans-serif", 13);
-const LIGHT_GRID: RGBColor = RGBColor(238, 238, 238);
+pub(crate) const LABEL_FONT: (&str, u32) = ("sans-serif", 12);
+pub(crate) const DESC_FONT: (&str, u32) = ("sans-serif", 13);
+pub(crate) const LIGHT_GRID: RGBColor = RGBColor(238, 238, 238);
 
 const RPM_PER_RAD_S: f64 = 30.0 / std::f64::consts::PI;
 
@@ -100,7 +100,7 @@ const TRACE_COLOURS: [RGBColor; 5] = [
     RGBColor(255, 127, 14),
 ];
 
-fn colour(i: usize) -> RGBColor {
+pub(crate) fn colour(i: usize) -> RGBColor {
     TRACE_COLOURS[i % TRACE_COLOURS.len()]
 }
 
@@ -132,12 +132,12 @@ fn heat(u: f64) -> RGBColor {
     RGBColor(c(0), c(1), c(2))
 }
 
-fn draw_err<T, E: Display>(r: Result<T, E>) -> Result<T, ReportError> {
+pub(crate) fn draw_err<T, E: Display>(r: Result<T, E>) -> Result<T, ReportError> {
     r.map_err(|e| ReportError::Draw(e.to_string()))
 }
 
 /// Pads a data range so that a flat series still gets an axis.
-fn padded(lo: f64, hi: f64, frac: f64) -> (f64, f64) {
+pub(crate) fn padded(lo: f64, hi: f64, frac: f64) -> (f64, f64) {
     let (lo, hi) = if lo.is_finite() && hi.is_finite() {
         (lo, hi)
     } else {
@@ -436,12 +436,47 @@ fn map_panel<DB: DrawingBackend>(
     traces: &[Trace<'_>],
     opts: &FigureOptions,
 ) -> Result<(), ReportError> {
+    let series: Vec<PointSeries<'_>> = traces
+        .iter()
+        .map(|t| PointSeries {
+            label: t.label,
+            points: t
+                .energy
+                .steps
+                .iter()
+                .map(|s| (s.omega_rad_s, s.torque_nm))
+                .collect(),
+        })
+        .collect();
+    let caption = format!("(c) Operating points on map {}", pt.name());
+    operating_points_panel(area, &caption, pt, motor, &series, opts)
+}
+
+/// Operating points `(ω, T)` (rad/s, N·m) of one series for [`operating_points_panel`].
+pub(crate) struct PointSeries<'a> {
+    /// Legend text.
+    pub label: &'a str,
+    /// `(ω_n, T_n)` per step.
+    pub points: Vec<(f64, f64)>,
+}
+
+/// The operating points of `series` (the i-th in [`colour`]`(i)`) over the banded
+/// efficiency map, the motor envelopes and a colour bar, captioned `caption`.
+pub(crate) fn operating_points_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    caption: &str,
+    pt: &Powertrain,
+    motor: &MotorLimits,
+    series: &[PointSeries<'_>],
+    opts: &FigureOptions,
+) -> Result<(), ReportError> {
     let (main, bar) = area.split_horizontally(area.dim_in_pixel().0.saturating_sub(80));
     let omega_max = pt.omega_max();
     let t_max = pt.torque_max();
-    let seen = traces
+    let seen = series
         .iter()
-        .flat_map(|t| t.energy.steps.iter().map(|s| s.omega_rad_s))
+        .flat_map(|s| s.points.iter().map(|p| p.0))
+        .filter(|w| w.is_finite())
         .fold(0.0, f64::max);
     // Zoom to the speeds the traces use (at least 30 % of the range).
     let omega_hi = (1.25 * seen).max(0.3 * omega_max).min(omega_max);
@@ -449,10 +484,7 @@ fn map_panel<DB: DrawingBackend>(
     let rpm_hi = omega_hi * RPM_PER_RAD_S;
     let mut chart = draw_err(
         ChartBuilder::on(&main)
-            .caption(
-                format!("(c) Operating points on map {}", pt.name()),
-                ("sans-serif", 16),
-            )
+            .caption(caption, ("sans-serif", 16))
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(55)
@@ -505,16 +537,16 @@ fn map_panel<DB: DrawingBackend>(
             grey,
         )),
     )?;
-    for (i, t) in traces.iter().enumerate() {
+    for (i, t) in series.iter().enumerate() {
         let c = colour(i);
         let pts: Vec<(f64, f64)> = t
-            .energy
-            .steps
+            .points
             .iter()
-            .map(|s| {
+            .filter(|(w, tq)| w.is_finite() && tq.is_finite())
+            .map(|&(w, tq)| {
                 (
-                    (s.omega_rad_s * RPM_PER_RAD_S).clamp(0.0, rpm_hi),
-                    s.torque_nm.clamp(-t_max, t_max),
+                    (w * RPM_PER_RAD_S).clamp(0.0, rpm_hi),
+                    tq.clamp(-t_max, t_max),
                 )
             })
             .collect();

@@ -5,6 +5,7 @@ mod display;
 mod evaluate;
 mod export;
 mod node;
+mod plot;
 mod replay;
 mod simulate;
 mod solve;
@@ -49,6 +50,11 @@ enum Command {
     /// energy against the typical profile and the open-loop optimum, optionally record
     /// a bag.
     Simulate(simulate::SimulateArgs),
+    /// Draw a static report of a recorded, replayed or simulated drive: speed and advice
+    /// with the stops, energy against the typical profile, operating points on the
+    /// efficiency map and a per-segment table (`-o report.html`, or `-o report.svg` for
+    /// the figure only).
+    Plot(plot::PlotArgs),
 }
 
 /// Runs a parsed command line.
@@ -61,6 +67,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Node(a) => node::run(&a),
         Command::Replay(a) => replay::run(&a),
         Command::Simulate(a) => simulate::run(&a),
+        Command::Plot(a) => plot::run(&a),
     }
 }
 
