@@ -18,11 +18,67 @@ fn record_limit(file_len: usize) -> usize {
     file_len.saturating_mul(256).clamp(1 << 20, 128 << 20)
 }
 
+const OP_SCHEMA: u8 = 0x03;
+const OP_CHANNEL: u8 = 0x04;
+const OP_MESSAGE: u8 = 0x05;
+
+/// A little-endian cursor over a record body; every read checks the bytes left.
+struct Cursor<'a>(&'a [u8]);
+
+impl<'a> Cursor<'a> {
+    fn take(&mut self, n: usize) -> Option<&'a [u8]> {
+        if n > self.0.len() {
+            return None;
+        }
+        let (head, rest) = self.0.split_at(n);
+        self.0 = rest;
+        Some(head)
+    }
+    fn u16(&mut self) -> Option<u16> {
+        Some(u16::from_le_bytes(self.take(2)?.try_into().ok()?))
+    }
+    fn u32(&mut self) -> Option<u32> {
+        Some(u32::from_le_bytes(self.take(4)?.try_into().ok()?))
+    }
+    fn u64(&mut self) -> Option<u64> {
+        Some(u64::from_le_bytes(self.take(8)?.try_into().ok()?))
+    }
+    fn bytes(&mut self) -> Option<&'a [u8]> {
+        let n = usize::try_from(self.u32()?).ok()?;
+        self.take(n)
+    }
+    fn string(&mut self) -> Option<String> {
+        Some(String::from_utf8_lossy(self.bytes()?).into_owned())
+    }
+}
+
+/// Schema record: id, name, encoding, data.
+fn parse_schema(body: &[u8]) -> Option<(u16, String, String, &[u8])> {
+    let mut c = Cursor(body);
+    Some((c.u16()?, c.string()?, c.string()?, c.bytes()?))
+}
+
+/// Channel record: id, schema id, topic, message encoding (the metadata map is not
+/// needed).
+fn parse_channel(body: &[u8]) -> Option<(u16, u16, String, String)> {
+    let mut c = Cursor(body);
+    Some((c.u16()?, c.u16()?, c.string()?, c.string()?))
+}
+
+/// Message record: channel id, sequence, log time, publish time, then the payload.
+fn parse_message(body: &[u8]) -> Option<(u16, u64, &[u8])> {
+    let mut c = Cursor(body);
+    let channel = c.u16()?;
+    let _sequence = c.u32()?;
+    let log_time = c.u64()?;
+    let _publish_time = c.u64()?;
+    Some((channel, log_time, c.0))
+}
+
 /// Reads an MCAP file from memory with the mcap crate's sans-io reader and a bounded
 /// record length ([`record_limit`]). Fails only when not even the start is readable;
 /// damage later ends the read with a warning, keeping every message before it.
 pub fn read_mcap(bytes: &[u8]) -> Result<Bag, String> {
-    use mcap::records::Record;
     use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
     if !bytes.starts_with(super::MCAP_MAGIC) {
         return Err("no MCAP magic at the start".into());
@@ -52,23 +108,24 @@ pub fn read_mcap(bytes: &[u8]) -> Result<Bag, String> {
                 pos += k;
             }
             Ok(LinearReadEvent::Record { opcode, data }) => {
-                match mcap::parse_record(opcode, data) {
-                    Ok(Record::Schema { header, data }) => {
-                        schemas
-                            .insert(header.id, (header.name, header.encoding, data.into_owned()));
-                    }
-                    Ok(Record::Channel(c)) => {
-                        channels.insert(c.id, (c.topic, c.schema_id, c.message_encoding));
-                    }
-                    Ok(Record::Message { header, data }) => {
-                        let conn = match by_channel.get(&header.channel_id) {
+                // Only the three records a replay needs are parsed, by hand: the mcap
+                // crate's record parser reserves whatever length a string claims (1.6 GB
+                // for one fuzzed metadata record) before reading it.
+                let parsed = match opcode {
+                    OP_SCHEMA => parse_schema(data).map(|(id, name, enc, text)| {
+                        schemas.insert(id, (name, enc, text.to_vec()));
+                    }),
+                    OP_CHANNEL => parse_channel(data).map(|(id, schema, topic, enc)| {
+                        channels.insert(id, (topic, schema, enc));
+                    }),
+                    OP_MESSAGE => parse_message(data).map(|(channel_id, log_time, payload)| {
+                        let conn = match by_channel.get(&channel_id) {
                             Some(&i) => i,
                             None => {
-                                let Some((topic, schema_id, encoding)) =
-                                    channels.get(&header.channel_id)
+                                let Some((topic, schema_id, encoding)) = channels.get(&channel_id)
                                 else {
                                     unknown_channel += 1;
-                                    continue;
+                                    return;
                                 };
                                 let (type_name, definition) = match schemas.get(schema_id) {
                                     Some((name, enc, text)) => (
@@ -84,21 +141,21 @@ pub fn read_mcap(bytes: &[u8]) -> Result<Bag, String> {
                                     encoding: encoding.clone(),
                                     definition,
                                 });
-                                by_channel.insert(header.channel_id, i);
+                                by_channel.insert(channel_id, i);
                                 i
                             }
                         };
                         bag.messages.push(BagMessage {
                             connection: conn,
-                            log_time_ns: header.log_time,
-                            data: data.into_owned(),
+                            log_time_ns: log_time,
+                            data: payload.to_vec(),
                         });
-                    }
-                    Ok(_) => {}
-                    Err(e) => {
-                        damage = Some(e.to_string());
-                        break;
-                    }
+                    }),
+                    _ => Some(()),
+                };
+                if parsed.is_none() {
+                    damage = Some(format!("malformed record (opcode {opcode:#04x})"));
+                    break;
                 }
             }
             Err(e) => {
