@@ -189,6 +189,21 @@ impl Planner {
                 best = Some(pick);
             }
         }
+        // One more candidate straight on the problem's grid: the coarse DP path resampled
+        // to it. The screened seeds are polished on a coarser grid first, and resampling
+        // their first step can leave the start a step late (a separate local optimum the
+        // full polish cannot leave: vehicle 1 / map type 2, 350 m, N = 100 ended 0.8 %
+        // above the optimum that IPOPT and this candidate find).
+        if let Some(sol) = dp::solve(problem, &DpSettings::coarse(problem)) {
+            let direct = self.polish_with_clock(problem, &sol.profile, None, Start::Dp, clock);
+            iterations += direct.result.iterations;
+            if best
+                .as_ref()
+                .is_none_or(|b| direct.result.energy.total_j < b.result.energy.total_j)
+            {
+                best = Some(direct);
+            }
+        }
         let mut plan = match best {
             Some(b) => b,
             None => {

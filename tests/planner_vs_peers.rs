@@ -1,0 +1,26 @@
+//! Cases where an established solver (IPOPT via `benches/peers/`) found a lower energy
+//! than the planner, kept as regressions once the planner was fixed.
+
+mod common;
+use common::*;
+use speed_advisor::planner::Planner;
+
+/// Vehicle 1 / map type 2, 350 m at 7 m/s, N = 100: IPOPT from the coarse DP path found
+/// 315.57 kWs where the planner ended at 318.00 kWs, in a local optimum that starts one
+/// step late (v_1 = 0.07 m/s). The planner now also polishes the coarse DP path on the
+/// problem's own grid.
+#[test]
+fn planner_does_not_start_a_step_late() {
+    let p = problem("type1", "type2", 350.0, 7.0, 100);
+    let plan = Planner::default().plan(&p).result;
+    let e = plan.energy.total_j / 1e3;
+    assert!(
+        e <= 315.573 * 1.001,
+        "planner {e:.3} kWs, IPOPT 315.573 kWs"
+    );
+    assert!(
+        plan.profile.speeds_mps[1] > 1.0,
+        "{:?}",
+        &plan.profile.speeds_mps[..4]
+    );
+}
