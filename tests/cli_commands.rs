@@ -293,3 +293,56 @@ fn export_writes_the_whole_problem() {
         101
     );
 }
+
+#[test]
+fn bench_solve_prints_the_problem_the_guess_and_our_timed_solutions() {
+    let doc: Value = serde_json::from_str(&ok(&with(
+        "bench-solve",
+        &["--runs", "2", "--repeat-budget", "10"],
+    )))
+    .unwrap();
+    assert_eq!(doc["format"], "speed-advisor/bench-solve/v1");
+    // The embedded problem is the one `export` writes.
+    let exported: Value = serde_json::from_str(&ok(&with("export", &["--compact"]))).unwrap();
+    assert_eq!(doc["problem"], exported);
+    let n = exported["trip"]["n_steps"].as_u64().unwrap() as usize;
+    let guess = doc["initial_guess"]["speeds_mps"].as_array().unwrap();
+    assert_eq!(guess.len(), n + 1);
+    let names: Vec<&str> = doc["solvers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["solver"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["sqp-cold", "sqp-guess", "dp-fine", "dp-oracle"]);
+    let solved: Value = serde_json::from_str(&ok(&with("solve", &["--json"]))).unwrap();
+    for s in doc["solvers"].as_array().unwrap() {
+        assert_eq!(s["speeds_mps"].as_array().unwrap().len(), n + 1, "{s}");
+        let times = s["times_s"].as_array().unwrap();
+        assert_eq!(times.len(), 2, "{s}");
+        assert!(s["median_time_s"].as_f64().unwrap() > 0.0);
+    }
+    // The cold plan is the one `solve` makes.
+    let cold = doc["solvers"][0]["energy_j"].as_f64().unwrap();
+    let planned = solved["optimal"]["total_j"].as_f64().unwrap();
+    assert!(
+        (cold - planned).abs() <= 1e-9 * planned,
+        "{cold} vs {planned}"
+    );
+    // The warm problem: 0.1 s later, at the cold plan's speed, the rest of the distance.
+    let warm = &doc["warm"];
+    assert_eq!(warm["shift_s"].as_f64().unwrap(), 0.1);
+    let trip = &warm["problem"]["trip"];
+    assert!((trip["duration_s"].as_f64().unwrap() - 29.9).abs() < 1e-9);
+    assert!(trip["distance_m"].as_f64().unwrap() < 210.0);
+    let v0 = trip["v0_mps"].as_f64().unwrap();
+    let guess = warm["initial_guess"]["speeds_mps"].as_array().unwrap();
+    assert_eq!(guess[0].as_f64().unwrap(), v0);
+    assert_eq!(warm["solvers"][0]["solver"], "sqp-warm");
+    assert_eq!(warm["solvers"][0]["speeds_mps"][0].as_f64().unwrap(), v0);
+
+    fails_with(
+        &with("bench-solve", &["--shift", "0"]),
+        &["--shift 0", "must be > 0"],
+    );
+}

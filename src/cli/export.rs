@@ -5,6 +5,7 @@ use super::{build_problem, emit, load_cycle, EnergySummary, ModelArgs, TripArgs}
 use anyhow::{Context, Result};
 use clap::Args;
 use serde::Serialize;
+use speed_advisor::cycle::DriveCycle;
 use speed_advisor::energy::ROAD_LOAD_RAMP_MPS;
 use speed_advisor::map::{linspace, LossCoefficients, Powertrain, ETA_FLOOR};
 use speed_advisor::problem::Problem;
@@ -351,32 +352,45 @@ fn export<'a>(
     }
 }
 
-pub fn run(a: &ExportArgs) -> Result<()> {
-    if a.map_speeds < 2 || a.map_torques < 2 {
-        anyhow::bail!("--map-speeds and --map-torques must be at least 2");
-    }
-    let (case, problem) = build_problem(&a.model, &a.trip)?;
-    let cycle = load_cycle(a.cycle.as_deref())?;
+/// The export document of `problem` as JSON text (the document `export` prints), with
+/// the map sampled on `n_omega` × `n_torque` nodes and the typical baseline from `cycle`.
+pub fn problem_json(
+    spec: &str,
+    problem: &Problem,
+    cycle: &DriveCycle,
+    n_omega: usize,
+    n_torque: usize,
+    compact: bool,
+) -> Result<String> {
     let typical = TypicalProfile::build(
-        &cycle,
+        cycle,
         problem.distance_m(),
         problem.distance_m() / problem.duration_s(),
         problem.n_steps,
     )
     .with_context(|| format!("cannot build the typical baseline from {}", cycle.name))?;
     let energy = problem.energy_model().evaluate(&typical.profile);
-    let doc = export(
-        &case.vehicle,
-        &problem,
-        &typical,
-        (&energy).into(),
-        a.map_speeds,
-        a.map_torques,
-    );
-    let text = if a.compact {
+    let doc = export(spec, problem, &typical, (&energy).into(), n_omega, n_torque);
+    Ok(if compact {
         serde_json::to_string(&doc)?
     } else {
         serde_json::to_string_pretty(&doc)?
-    };
+    })
+}
+
+pub fn run(a: &ExportArgs) -> Result<()> {
+    if a.map_speeds < 2 || a.map_torques < 2 {
+        anyhow::bail!("--map-speeds and --map-torques must be at least 2");
+    }
+    let (case, problem) = build_problem(&a.model, &a.trip)?;
+    let cycle = load_cycle(a.cycle.as_deref())?;
+    let text = problem_json(
+        &case.vehicle,
+        &problem,
+        &cycle,
+        a.map_speeds,
+        a.map_torques,
+        a.compact,
+    )?;
     emit(&(text + "\n"))
 }

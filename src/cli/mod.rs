@@ -1,6 +1,7 @@
 //! The command-line shell: argument parsing, file I/O, the wall clock and printing.
 //! All planning goes through the library ([`speed_advisor`]).
 
+mod bench_solve;
 mod evaluate;
 mod export;
 mod node;
@@ -36,6 +37,9 @@ enum Command {
     Evaluate(evaluate::EvaluateArgs),
     /// Write the discretized problem as JSON (stdout), for independent solvers.
     Export(export::ExportArgs),
+    /// Solve one problem with the project's solvers, timed in process, and print the
+    /// problem, the common initial guess and every solution as JSON (for `benches/peers/`).
+    BenchSolve(bench_solve::BenchSolveArgs),
     /// Run the ROS 2 node: listen to the stop target and the vehicle state, publish the
     /// advised speed profile and the energy prediction.
     Node(node::NodeArgs),
@@ -48,6 +52,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Study(a) => study::run(&a),
         Command::Evaluate(a) => evaluate::run(&a),
         Command::Export(a) => export::run(&a),
+        Command::BenchSolve(a) => bench_solve::run(&a),
         Command::Node(a) => node::run(&a),
     }
 }
