@@ -132,6 +132,15 @@ pub fn load_settings(
     Ok(speed_advisor::settings::NodeSettings::from_args(&ros)?)
 }
 
+/// The `q` quantile (0…1, nearest rank) of `sorted` values; 0 when empty.
+pub fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return 0.0;
+    }
+    let i = ((sorted.len() - 1) as f64 * q).round() as usize;
+    sorted[i.min(sorted.len() - 1)]
+}
+
 /// Vehicle, powertrain and transient penalty.
 #[derive(Debug, Clone, Args)]
 pub struct ModelArgs {

@@ -62,14 +62,6 @@ fn wall_now_s() -> f64 {
         .map_or(0.0, |d| d.as_secs_f64())
 }
 
-fn percentile(sorted: &[f64], q: f64) -> f64 {
-    if sorted.is_empty() {
-        return 0.0;
-    }
-    let i = ((sorted.len() - 1) as f64 * q).round() as usize;
-    sorted[i.min(sorted.len() - 1)]
-}
-
 fn level(status: AdviceStatus) -> u8 {
     match status {
         AdviceStatus::Optimal
@@ -344,8 +336,8 @@ async fn serve(
                             kv("status", st.as_str().into()),
                             kv("detail", last.as_ref().map_or(String::new(), |a| a.detail.clone())),
                             kv("plans", plans.to_string()),
-                            kv("solve_time_p50_ms", format!("{:.3}", 1e3 * percentile(&sorted, 0.5))),
-                            kv("solve_time_p99_ms", format!("{:.3}", 1e3 * percentile(&sorted, 0.99))),
+                            kv("solve_time_p50_ms", format!("{:.3}", 1e3 * super::percentile(&sorted, 0.5))),
+                            kv("solve_time_p99_ms", format!("{:.3}", 1e3 * super::percentile(&sorted, 0.99))),
                             kv("solve_time_max_ms", format!("{:.3}", 1e3 * sorted.last().copied().unwrap_or(0.0))),
                             kv("stop_target_age_s", format!("{:.3}", t - last_stop_at)),
                             kv("vehicle_state_age_s", format!("{:.3}", t - last_state_at)),

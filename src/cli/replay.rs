@@ -66,17 +66,10 @@ pub struct Percentiles {
 fn percentiles(times_s: &[f64]) -> Percentiles {
     let mut v = times_s.to_vec();
     v.sort_by(f64::total_cmp);
-    let q = |p: f64| {
-        if v.is_empty() {
-            0.0
-        } else {
-            1e3 * v[((v.len() - 1) as f64 * p).round() as usize]
-        }
-    };
     Percentiles {
-        p50_ms: q(0.5),
-        p99_ms: q(0.99),
-        max_ms: q(1.0),
+        p50_ms: 1e3 * super::percentile(&v, 0.5),
+        p99_ms: 1e3 * super::percentile(&v, 0.99),
+        max_ms: 1e3 * super::percentile(&v, 1.0),
     }
 }
 
