@@ -28,21 +28,8 @@ pub struct ReplayArgs {
     /// The output bag (a directory, or a bare file if it ends in .mcap).
     #[arg(short, long, value_name = "OUTPUT_BAG")]
     output: PathBuf,
-    /// Replace the output if it exists.
-    #[arg(long)]
-    overwrite: bool,
-    /// The node's parameters file (topics, vehicle, map, advisor settings).
-    #[arg(long, value_name = "FILE")]
-    params: Option<PathBuf>,
-    /// Also write the summary as JSON to this file.
-    #[arg(long, value_name = "FILE")]
-    summary_json: Option<PathBuf>,
     #[command(flatten)]
-    display: DisplayArgs,
-    /// Pace the replay at RATE × real time (default with --display: 1; without: as fast
-    /// as the CPU allows).
-    #[arg(long, value_name = "RATE")]
-    rate: Option<f64>,
+    run: RunArgs,
     /// `--ros-args` followed by `-r from:=to`, `-p name:=value`, `--params-file FILE`.
     #[arg(
         trailing_var_arg = true,
@@ -50,6 +37,33 @@ pub struct ReplayArgs {
         value_name = "ROS_ARGS"
     )]
     ros_args: Vec<String>,
+}
+
+/// The options `replay` and `simulate` share.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Replace the output if it exists.
+    #[arg(long)]
+    pub overwrite: bool,
+    /// The node's parameters file (topics, vehicle, map, advisor settings).
+    #[arg(long, value_name = "FILE")]
+    pub params: Option<PathBuf>,
+    /// Also write the summary as JSON to this file.
+    #[arg(long, value_name = "FILE")]
+    pub summary_json: Option<PathBuf>,
+    #[command(flatten)]
+    pub display: DisplayArgs,
+    /// Pace the run at RATE × real time (default with --display: 1; without: as fast as
+    /// the CPU allows).
+    #[arg(long, value_name = "RATE")]
+    pub rate: Option<f64>,
+}
+
+impl RunArgs {
+    /// Wall seconds per recorded second (0: no pacing).
+    pub fn pace(&self) -> Result<f64> {
+        pace(self.rate, self.display.display.is_some())
+    }
 }
 
 /// Solve-time percentiles, ms.
@@ -427,16 +441,15 @@ pub fn render(s: &RunSummary, title: &str) -> String {
 
 /// Runs `replay`.
 pub fn run(args: &ReplayArgs) -> Result<()> {
-    let settings = load_settings(args.params.as_deref(), &args.ros_args)?;
+    let settings = load_settings(args.run.params.as_deref(), &args.ros_args)?;
     let input =
         bag::read(&args.input).with_context(|| format!("reading {}", args.input.display()))?;
-    let pace = pace(args.rate, args.display.display.is_some())?;
     let mut rec = Recorder::new(
         &settings,
         Some(&args.output),
-        args.overwrite,
-        &args.display,
-        pace,
+        args.run.overwrite,
+        &args.run.display,
+        args.run.pace()?,
     )?;
     rec.warnings.extend(input.warnings.iter().cloned());
     // Which connections feed the advisor.
@@ -503,7 +516,7 @@ pub fn run(args: &ReplayArgs) -> Result<()> {
     for w in &summary.warnings[n_warn..] {
         eprintln!("warning: {w}");
     }
-    if let Some(p) = &args.summary_json {
+    if let Some(p) = &args.run.summary_json {
         super::write_file(p, &serde_json::to_string_pretty(&summary)?)?;
     }
     emit(&render(

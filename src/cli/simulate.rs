@@ -1,8 +1,7 @@
 //! `simulate`: a closed-loop drive of a route of stops, the advisor re-planning from the
 //! simulated vehicle; optionally recorded as a rosbag2 that `replay` accepts.
 
-use super::display::DisplayArgs;
-use super::replay::{interrupt_flag, pace, render, Recorder};
+use super::replay::{interrupt_flag, render, Recorder, RunArgs};
 use super::{emit, load_cycle, load_settings};
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -47,21 +46,8 @@ pub struct SimulateArgs {
     /// ending in .mcap.
     #[arg(short, long, value_name = "BAG")]
     output: Option<PathBuf>,
-    /// Replace the output if it exists.
-    #[arg(long)]
-    overwrite: bool,
-    /// The node's parameters file.
-    #[arg(long, value_name = "FILE")]
-    params: Option<PathBuf>,
-    /// Also write the report as JSON to this file.
-    #[arg(long, value_name = "FILE")]
-    summary_json: Option<PathBuf>,
     #[command(flatten)]
-    display: DisplayArgs,
-    /// Pace the drive at RATE × real time (default with --display: 1; without: as fast
-    /// as the CPU allows).
-    #[arg(long, value_name = "RATE")]
-    rate: Option<f64>,
+    run: RunArgs,
     /// `--ros-args` followed by `-p name:=value` etc.
     #[arg(
         trailing_var_arg = true,
@@ -104,7 +90,7 @@ struct SimJson {
 
 /// Runs `simulate`.
 pub fn run(args: &SimulateArgs) -> Result<()> {
-    let mut settings = load_settings(args.params.as_deref(), &args.ros_args)?;
+    let mut settings = load_settings(args.run.params.as_deref(), &args.ros_args)?;
     if let Some(v) = &args.vehicle {
         settings.vehicle = v.clone();
     }
@@ -140,13 +126,12 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     config.driver.reaction_s = args.reaction;
     config.driver.noise_mps2 = args.noise;
     let mut sim = Simulator::new(vehicle, powertrain, route, config)?;
-    let pace = pace(args.rate, args.display.display.is_some())?;
     let mut rec = Recorder::new(
         &settings,
         args.output.as_deref(),
-        args.overwrite,
-        &args.display,
-        pace,
+        args.run.overwrite,
+        &args.run.display,
+        args.run.pace()?,
     )?;
     let topics = rec.replayer.input_topics().to_vec();
     let (stop_topic, state_topic) = (topics[0].0.clone(), topics[1].0.clone());
@@ -226,7 +211,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         gap_to_optimum_pct: 100.0 * (d / o - 1.0),
         run,
     };
-    if let Some(p) = &args.summary_json {
+    if let Some(p) = &args.run.summary_json {
         super::write_file(p, &serde_json::to_string_pretty(&report)?)?;
     }
     let mut s = String::new();
