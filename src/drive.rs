@@ -28,8 +28,8 @@ use crate::map::Powertrain;
 use crate::msgs::{EnergyPrediction, Float64, Odometry, OdometryTracker, SpeedProfile};
 use crate::msgs::{StopTarget, VehicleState};
 use crate::report::{
-    colour, draw_err, operating_points_panel, padded, FigureOptions, PointSeries, ReportError,
-    DESC_FONT, LABEL_FONT, LIGHT_GRID,
+    colour, draw_err, operating_points_panel, padded, time_chart, FigureOptions, PointSeries,
+    ReportError, LABEL_FONT,
 };
 use crate::settings::NodeSettings;
 use crate::vehicle::MotorLimits;
@@ -548,26 +548,14 @@ fn speed_panel<DB: DrawingBackend>(
         .filter(|v| v.is_finite())
         .fold(0.0, f64::max);
     let (_, v_hi) = padded(0.0, v_max, 0.12);
-    let mut chart = draw_err(
-        ChartBuilder::on(area)
-            .caption("(a) Speed and stops", ("sans-serif", 16))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(50)
-            .build_cartesian_2d(0.0..t_max, 0.0..v_hi),
-    )?;
-    draw_err(
-        chart
-            .configure_mesh()
-            .label_style(LABEL_FONT)
-            .axis_desc_style(DESC_FONT)
-            .light_line_style(LIGHT_GRID)
-            .max_light_lines(2)
-            .x_desc("Time (s)")
-            .y_desc("Speed (m/s)")
-            .y_label_formatter(&|v| format!("{v:.1}"))
-            .x_label_formatter(&|v| format!("{v:.0}"))
-            .draw(),
+    let mut chart = time_chart(
+        area,
+        "(a) Speed and stops",
+        t_max,
+        (0.0, v_hi),
+        50,
+        "Speed (m/s)",
+        1,
     )?;
     let stop_style = RGBColor(120, 120, 120).stroke_width(1);
     for m in &log.stops {
@@ -667,26 +655,14 @@ fn energy_panel<DB: DrawingBackend>(
         .map(|p| p.1);
     let (lo, hi) = all.fold((0.0_f64, 0.0_f64), |(l, h), v| (l.min(v), h.max(v)));
     let (y_lo, y_hi) = padded(lo, hi, 0.06);
-    let mut chart = draw_err(
-        ChartBuilder::on(area)
-            .caption("(b) Cumulative battery energy", ("sans-serif", 16))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..t_max, y_lo..y_hi),
-    )?;
-    draw_err(
-        chart
-            .configure_mesh()
-            .label_style(LABEL_FONT)
-            .axis_desc_style(DESC_FONT)
-            .light_line_style(LIGHT_GRID)
-            .max_light_lines(2)
-            .x_desc("Time (s)")
-            .y_desc("Battery energy (kWs)")
-            .y_label_formatter(&|v| format!("{v:.0}"))
-            .x_label_formatter(&|v| format!("{v:.0}"))
-            .draw(),
+    let mut chart = time_chart(
+        area,
+        "(b) Cumulative battery energy",
+        t_max,
+        (y_lo, y_hi),
+        60,
+        "Battery energy (kWs)",
+        0,
     )?;
     let typ_style = colour(0).stroke_width(2);
     for (i, seg) in typical.iter().enumerate() {

@@ -18,6 +18,7 @@ use crate::map::Powertrain;
 use crate::profile::SpeedProfile;
 use crate::study::Comparison;
 use crate::vehicle::MotorLimits;
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::fmt::Display;
@@ -242,6 +243,43 @@ fn line_style(i: usize) -> ShapeStyle {
     colour(i).stroke_width(2)
 }
 
+/// A titled chart of time (s, 0 … `t_max`) against `y_desc` over `y`, in the style of
+/// every time panel of the project's figures (here and in [`crate::drive`]); the y labels
+/// get `y_decimals` decimals and `y_label_area` pixels.
+pub(crate) fn time_chart<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    caption: &str,
+    t_max: f64,
+    y: (f64, f64),
+    y_label_area: u32,
+    y_desc: &str,
+    y_decimals: usize,
+) -> Result<ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>, ReportError> {
+    let mut chart = draw_err(
+        ChartBuilder::on(area)
+            .caption(caption, ("sans-serif", 16))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(y_label_area)
+            .build_cartesian_2d(0.0..t_max, y.0..y.1),
+    )?;
+    let y_fmt = |v: &f64| format!("{v:.y_decimals$}");
+    draw_err(
+        chart
+            .configure_mesh()
+            .label_style(LABEL_FONT)
+            .axis_desc_style(DESC_FONT)
+            .light_line_style(LIGHT_GRID)
+            .max_light_lines(2)
+            .x_desc("Time (s)")
+            .y_desc(y_desc)
+            .y_label_formatter(&y_fmt)
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .draw(),
+    )?;
+    Ok(chart)
+}
+
 fn speed_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     traces: &[Trace<'_>],
@@ -255,26 +293,14 @@ fn speed_panel<DB: DrawingBackend>(
         .flat_map(|t| t.profile.speeds_mps.iter().copied())
         .fold(0.0, f64::max);
     let (_, v_hi) = padded(0.0, v_max, 0.08);
-    let mut chart = draw_err(
-        ChartBuilder::on(area)
-            .caption("(a) Speed profiles", ("sans-serif", 16))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(50)
-            .build_cartesian_2d(0.0..t_max.max(1e-9), 0.0..v_hi),
-    )?;
-    draw_err(
-        chart
-            .configure_mesh()
-            .label_style(LABEL_FONT)
-            .axis_desc_style(DESC_FONT)
-            .light_line_style(LIGHT_GRID)
-            .max_light_lines(2)
-            .x_desc("Time (s)")
-            .y_desc("Speed (m/s)")
-            .y_label_formatter(&|v| format!("{v:.1}"))
-            .x_label_formatter(&|v| format!("{v:.0}"))
-            .draw(),
+    let mut chart = time_chart(
+        area,
+        "(a) Speed profiles",
+        t_max.max(1e-9),
+        (0.0, v_hi),
+        50,
+        "Speed (m/s)",
+        1,
     )?;
     for (i, t) in traces.iter().enumerate() {
         let dt = t.profile.dt_s;
@@ -315,26 +341,14 @@ fn energy_panel<DB: DrawingBackend>(
     let lo = cums.iter().flatten().copied().fold(0.0, f64::min);
     let hi = cums.iter().flatten().copied().fold(0.0, f64::max);
     let (y_lo, y_hi) = padded(lo, hi, 0.06);
-    let mut chart = draw_err(
-        ChartBuilder::on(area)
-            .caption("(b) Cumulative battery energy", ("sans-serif", 16))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..t_max.max(1e-9), y_lo..y_hi),
-    )?;
-    draw_err(
-        chart
-            .configure_mesh()
-            .label_style(LABEL_FONT)
-            .axis_desc_style(DESC_FONT)
-            .light_line_style(LIGHT_GRID)
-            .max_light_lines(2)
-            .x_desc("Time (s)")
-            .y_desc("Battery energy (kWs)")
-            .y_label_formatter(&|v| format!("{v:.0}"))
-            .x_label_formatter(&|v| format!("{v:.0}"))
-            .draw(),
+    let mut chart = time_chart(
+        area,
+        "(b) Cumulative battery energy",
+        t_max.max(1e-9),
+        (y_lo, y_hi),
+        60,
+        "Battery energy (kWs)",
+        0,
     )?;
     for (i, (t, cum)) in traces.iter().zip(&cums).enumerate() {
         let dt = t.profile.dt_s;
