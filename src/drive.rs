@@ -28,8 +28,8 @@ use crate::map::Powertrain;
 use crate::msgs::{EnergyPrediction, Float64, Odometry, OdometryTracker, SpeedProfile};
 use crate::msgs::{StopTarget, VehicleState};
 use crate::report::{
-    colour, draw_err, operating_points_panel, padded, time_chart, FigureOptions, PointSeries,
-    ReportError, LABEL_FONT,
+    colour, draw_err, legend, operating_points_panel, padded, time_chart, FigureOptions,
+    PointSeries, ReportError, LABEL_FONT,
 };
 use crate::settings::NodeSettings;
 use crate::vehicle::MotorLimits;
@@ -598,15 +598,7 @@ fn speed_panel<DB: DrawingBackend>(
                 PathElement::new(vec![(x + 10, y - 6), (x + 10, y + 6)], stop_style)
             });
     }
-    draw_err(
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(LABEL_FONT)
-            .draw(),
-    )
+    legend(&mut chart, SeriesLabelPosition::UpperRight)
 }
 
 fn energy_panel<DB: DrawingBackend>(
@@ -689,15 +681,7 @@ fn energy_panel<DB: DrawingBackend>(
     draw_err(chart.draw_series(LineSeries::new(driven.iter().copied(), drv_style)))?
         .label(format!("driven ({:.2} kWs)", kws(energy.total_j())))
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], drv_style));
-    draw_err(
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(LABEL_FONT)
-            .draw(),
-    )
+    legend(&mut chart, SeriesLabelPosition::UpperLeft)
 }
 
 /// Escapes text for HTML.

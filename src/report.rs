@@ -239,6 +239,23 @@ pub fn comparison_figure(c: &Comparison, heading: &str) -> Result<String, Report
     )
 }
 
+/// Draws the series labels of `chart` at `position`, in the style of every legend of
+/// the project's figures (here and in [`crate::drive`]).
+pub(crate) fn legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    position: SeriesLabelPosition,
+) -> Result<(), ReportError> {
+    draw_err(
+        chart
+            .configure_series_labels()
+            .position(position)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(LABEL_FONT)
+            .draw(),
+    )
+}
+
 fn line_style(i: usize) -> ShapeStyle {
     colour(i).stroke_width(2)
 }
@@ -315,15 +332,7 @@ fn speed_panel<DB: DrawingBackend>(
             .label(t.label)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
     }
-    draw_err(
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(LABEL_FONT)
-            .draw(),
-    )
+    legend(&mut chart, SeriesLabelPosition::UpperRight)
 }
 
 fn energy_panel<DB: DrawingBackend>(
@@ -359,15 +368,7 @@ fn energy_panel<DB: DrawingBackend>(
             .label(label)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
     }
-    draw_err(
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(LABEL_FONT)
-            .draw(),
-    )
+    legend(&mut chart, SeriesLabelPosition::UpperLeft)
 }
 
 /// Efficiency sampled at cell centres and merged into runs of equal band along speed:
@@ -569,15 +570,7 @@ pub(crate) fn operating_points_panel<DB: DrawingBackend>(
             .label(t.label)
             .legend(move |(x, y)| Circle::new((x + 10, y), 3, style));
     }
-    draw_err(
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(LABEL_FONT)
-            .draw(),
-    )?;
+    legend(&mut chart, SeriesLabelPosition::LowerRight)?;
     colour_bar(&bar, &bands)
 }
 
