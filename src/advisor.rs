@@ -292,6 +292,23 @@ fn check(
     }
 }
 
+/// Braking from `v0` to rest at the constant deceleration `decel` on steps of `dt`
+/// (the last step shorter in speed, not in time); at rest already, one step at rest.
+fn braking_profile(v0: f64, decel: f64, dt: f64) -> SpeedProfile {
+    let d = decel * dt;
+    let mut speeds = vec![v0];
+    while let Some(&v) = speeds.last() {
+        if v <= 0.0 || speeds.len() > 100_000 {
+            break;
+        }
+        speeds.push((v - d).max(0.0));
+    }
+    if speeds.len() < 2 {
+        speeds.push(0.0);
+    }
+    SpeedProfile::new(dt, speeds)
+}
+
 fn finite_or_zero(x: f64) -> f64 {
     if x.is_finite() {
         x
@@ -726,19 +743,29 @@ impl Advisor {
         };
         let Some(problem) = problem else {
             // The stop is closer than the braking distance: brake as hard as allowed.
-            let d = self.vehicle.max_decel_mps2 * self.config.dt_s;
-            let mut speeds = vec![v0];
-            while let Some(&v) = speeds.last() {
-                if v <= 0.0 {
-                    break;
+            let dt = self.config.dt_s;
+            let d_max = self.vehicle.max_decel_mps2;
+            let mut decel = d_max;
+            let mut profile = braking_profile(v0, d_max, dt);
+            let mut overshoot = profile.distance_m() - x_r;
+            // Stopping short by less than the tolerance (the problem's grid and this one
+            // differ): brake a little more gently so that the plan ends at the stop.
+            if overshoot < 0.0 && -overshoot <= self.config.arrival_tolerance_m && v0 > 0.0 {
+                let (mut lo, mut hi) = (0.5 * d_max, d_max);
+                if braking_profile(v0, lo, dt).distance_m() >= x_r {
+                    for _ in 0..100 {
+                        let mid = 0.5 * (lo + hi);
+                        if braking_profile(v0, mid, dt).distance_m() >= x_r {
+                            lo = mid;
+                        } else {
+                            hi = mid;
+                        }
+                    }
+                    decel = lo;
+                    profile = braking_profile(v0, decel, dt);
+                    overshoot = profile.distance_m() - x_r;
                 }
-                speeds.push((v - d).max(0.0));
             }
-            if speeds.len() < 2 {
-                speeds.push(0.0); // at rest already: still a profile of one step
-            }
-            let profile = SpeedProfile::new(self.config.dt_s, speeds);
-            let overshoot = profile.distance_m() - x_r;
             // Within the arrival tolerance this is the end of a normal stop (the optimal
             // plan brakes at the limit, so tracking errors of centimetres land here).
             // (A braking profile that stops short of the stop — the problem failed for
@@ -751,7 +778,7 @@ impl Advisor {
             let mut a = self.status_only(
                 now_s,
                 status,
-                format!("{detail}; braking at d_max, {overshoot:.1} m past the stop"),
+                format!("{detail}; braking at {decel:.2} m/s², {overshoot:.1} m past the stop"),
             );
             a.distances_to_go_m = profile
                 .cumulative_distance_m()

@@ -485,3 +485,27 @@ fn huge_distance_is_not_planned_as_a_valid_plan() {
         );
     }
 }
+
+/// Found by 10⁵ cases: a stop a millimetre beyond the braking distance on the problem's
+/// grid but not on the braking plan's. The plan used to brake at d_max and stop 2 mm
+/// short; it must end at the stop.
+#[test]
+fn braking_plan_just_short_of_the_stop_ends_at_it() {
+    let events = [
+        Event::State {
+            dt: 0.05,
+            speed: 8.033067595341773,
+            accel: 0.0,
+            odo_step: 0.0,
+        },
+        Event::Stop {
+            dt: 0.05,
+            id: 1,
+            distance: 16.151403892340152,
+            avg: 2.0,
+            arrival_in: 0.0,
+            limit: 20.0,
+        },
+    ];
+    run(&events).unwrap();
+}
