@@ -11,6 +11,7 @@ mod replay;
 mod simulate;
 mod solve;
 mod study;
+mod worker;
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};

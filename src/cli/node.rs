@@ -3,8 +3,14 @@
 //! It converts messages and time into advisor calls and advice back into messages; all
 //! planning is in the library. ros2-client + tokio; QoS set explicitly on every topic
 //! (ros2-client's default subscription QoS is best effort, unlike ROS 2's).
+//!
+//! The select loop only reads, stamps and publishes: the advisor runs on its own thread
+//! ([`super::worker`]), fed through a coalescing mailbox, so a long re-plan never holds up
+//! the DDS readers or `/clock`. Every input's time is taken when it is received.
 
 use super::display::{DisplayArgs, DisplayFeed, FrameBuilder};
+use super::worker::Worker;
+use super::worker::{Mailbox, STOP_TARGET_BOUND};
 use super::WallClock;
 use anyhow::{anyhow, Context as _, Result};
 use clap::Args;
@@ -85,6 +91,10 @@ pub fn run(args: &NodeArgs) -> Result<()> {
         DisplayFeed::new(h, builder)
     });
     let advisor = Advisor::new(vehicle, powertrain, settings.advisor.clone())?;
+    // Room for the advice of a few rounds; the worker waits if the loop falls behind.
+    let (advice_tx, advice_rx) = tokio::sync::mpsc::channel(64);
+    let worker =
+        Worker::spawn(advisor, WallClock::start(), advice_tx).context("starting the advisor")?;
     let domain_id: u16 = match std::env::var("ROS_DOMAIN_ID") {
         Ok(s) if !s.trim().is_empty() => s
             .trim()
@@ -95,12 +105,24 @@ pub fn run(args: &NodeArgs) -> Result<()> {
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()?;
-    runtime.block_on(serve(settings, advisor, domain_id, display))
+    let served = runtime.block_on(serve(
+        settings,
+        worker.mailbox(),
+        advice_rx,
+        domain_id,
+        display,
+    ));
+    // The receiver is gone: the worker stops after the advisor call in progress.
+    let stopped = worker.stop();
+    served.and(stopped)?;
+    eprintln!("speed-advisor node: stopped");
+    Ok(())
 }
 
 async fn serve(
     settings: NodeSettings,
-    mut advisor: Advisor,
+    mailbox: &Mailbox,
+    mut advice_rx: tokio::sync::mpsc::Receiver<Advice>,
     domain_id: u16,
     mut display: Option<DisplayFeed>,
 ) -> Result<()> {
@@ -238,7 +260,6 @@ async fn serve(
         settings.energy_topic,
         settings.advised_speed_topic
     );
-    let clock = WallClock::start();
     let mut sim_now: Option<f64> = None;
     let now = |sim: Option<f64>| {
         if settings.use_sim_time {
@@ -281,44 +302,67 @@ async fn serve(
     let ctrl_c = tokio::signal::ctrl_c();
     tokio::pin!(ctrl_c);
     loop {
+        // Inputs are stamped here, on receipt, and posted to the worker; advice comes back
+        // on `advice_rx`.
         let advice = tokio::select! {
             _ = &mut ctrl_c => break,
-            Some(m) = stops.next() => match m {
-                Ok((msg, _)) => {
-                    let target = msg.to_advisor();
-                    let t = now_for(sim_now, target.stamp_s);
-                    last_stop_at = t;
-                    if let Some(d) = display.as_mut() { d.on_stop_target(t, &target); }
-                    advisor.on_stop_target(t, &target, &clock)
-                }
-                Err(err) => { eprintln!("warn: StopTarget could not be read: {err:?}"); None }
+            a = advice_rx.recv() => match a {
+                Some(a) => Some(a),
+                None => return Err(anyhow!("the advisor thread stopped")),
             },
-            Some(m) = states.next() => match m {
-                Ok(state) => {
-                    let t = now_for(sim_now, state.stamp_s);
-                    last_state_at = t;
-                    if let Some(d) = display.as_mut() { d.on_vehicle_state(&state); }
-                    advisor.on_vehicle_state(t, &state, &clock)
+            Some(m) = stops.next() => {
+                match m {
+                    Ok((msg, _)) => {
+                        let target = msg.to_advisor();
+                        let t = now_for(sim_now, target.stamp_s);
+                        last_stop_at = t;
+                        if let Some(d) = display.as_mut() { d.on_stop_target(t, &target); }
+                        if let Some(old) = mailbox.post_stop(t, target) {
+                            eprintln!(
+                                "warn: {STOP_TARGET_BOUND} stop targets waiting for the advisor: dropped the oldest (stop {}, stamp {:.3} s)",
+                                old.stop_id, old.stamp_s
+                            );
+                        }
+                    }
+                    Err(err) => eprintln!("warn: StopTarget could not be read: {err:?}"),
                 }
-                Err(err) => { eprintln!("warn: VehicleState could not be read: {err:?}"); None }
-            },
-            Some(m) = odoms.next() => match m {
-                Ok((msg, _)) => {
-                    let state = odometry.to_advisor(&msg);
-                    let t = now_for(sim_now, state.stamp_s);
-                    last_state_at = t;
-                    if let Some(d) = display.as_mut() { d.on_vehicle_state(&state); }
-                    advisor.on_vehicle_state(t, &state, &clock)
+                None
+            }
+            Some(m) = states.next() => {
+                match m {
+                    Ok(state) => {
+                        let t = now_for(sim_now, state.stamp_s);
+                        last_state_at = t;
+                        if let Some(d) = display.as_mut() { d.on_vehicle_state(&state); }
+                        mailbox.post_state(t, state);
+                    }
+                    Err(err) => eprintln!("warn: VehicleState could not be read: {err:?}"),
                 }
-                Err(err) => { eprintln!("warn: Odometry could not be read: {err:?}"); None }
-            },
+                None
+            }
+            Some(m) = odoms.next() => {
+                match m {
+                    Ok((msg, _)) => {
+                        let state = odometry.to_advisor(&msg);
+                        let t = now_for(sim_now, state.stamp_s);
+                        last_state_at = t;
+                        if let Some(d) = display.as_mut() { d.on_vehicle_state(&state); }
+                        mailbox.post_state(t, state);
+                    }
+                    Err(err) => eprintln!("warn: Odometry could not be read: {err:?}"),
+                }
+                None
+            }
             Some(m) = clocks.next() => {
                 if let Ok((c, _)) = m {
                     sim_now = Some(c.clock.as_secs_f64());
                 }
                 None
             }
-            _ = tick.tick() => advisor.on_tick(now(sim_now)),
+            _ = tick.tick() => {
+                mailbox.post_tick(now(sim_now));
+                None
+            }
             _ = diag_tick.tick() => {
                 let t = now(sim_now);
                 let mut sorted = solve_times.clone();
@@ -341,6 +385,8 @@ async fn serve(
                             kv("solve_time_max_ms", format!("{:.3}", 1e3 * sorted.last().copied().unwrap_or(0.0))),
                             kv("stop_target_age_s", format!("{:.3}", t - last_stop_at)),
                             kv("vehicle_state_age_s", format!("{:.3}", t - last_state_at)),
+                            kv("superseded_states", mailbox.stats().superseded_states.to_string()),
+                            kv("dropped_stop_targets", mailbox.stats().dropped_stop_targets.to_string()),
                             kv("display_viewers", display.as_ref().map_or(0, |d| d.handle().viewers()).to_string()),
                         ],
                     }],
@@ -374,6 +420,5 @@ async fn serve(
         });
         last = Some(a);
     }
-    eprintln!("speed-advisor node: stopped");
     Ok(())
 }
