@@ -158,12 +158,21 @@ def test_clock_jumps_back_like_a_looping_bag(sim_node):
     assert all(q.stop_id in (0, 400) for q in peer.profiles[n_before:])
 
 
-@pytest.mark.xfail(strict=False, reason="known issue: under a 1 kHz burst the node gets 1-3 of ~40 "
-                   "re-plans and reports STALE; not yet isolated (DDS transport or the node's loop)")
+@pytest.mark.xfail(strict=False, reason="the planner is too slow for it: a warm re-plan at N = 400 "
+                   "takes 100-450 ms on a shared 2-core machine (7-20 SQP iterations: this vehicle "
+                   "never follows the plan), so the node makes 6-20 of the 40 plans (passes about one "
+                   "run in five); a time budget short enough for 20 (time_budget_ms <= 80) turns about "
+                   "one re-plan per burst into FALLBACK_DEFAULT (tests/time_budget.rs)")
 def test_burst_of_1khz_vehicle_state(sim_node):
     """2000 VehicleStates at 1 kHz (simulated time 10x faster: a re-plan every 50
-    states): the node keeps up, every re-plan reflects the latest state, latency stays
-    bounded and memory does not grow."""
+    states, 40 in all) on a 2000 m segment (N = 400): the node keeps up, every re-plan
+    reflects the latest state, latency stays bounded and memory does not grow.
+
+    The node's side holds: the advisor runs on its own thread behind a mailbox where the
+    latest state wins (about 1940 of the 2000 are superseded), so the DDS readers and
+    /clock never wait for a plan, nothing goes STALE and every plan is for the state it
+    was made from. What fails is the planner's speed: at least half the re-plans means
+    one per 100 ms of wall time."""
     peer, proc, _ = sim_node
     t0 = 40_000.0
     peer.tick(t0)

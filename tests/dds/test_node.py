@@ -212,7 +212,8 @@ def test_diagnostics(node):
         time.sleep(0.1)
     assert peer.diags, "no /diagnostics"
     keys = {kv.key for kv in peer.diags[-1].status[0].values}
-    assert {"status", "solve_time_p50_ms", "solve_time_p99_ms", "vehicle_state_age_s", "stop_target_age_s"} <= keys
+    assert {"status", "solve_time_p50_ms", "solve_time_p99_ms", "vehicle_state_age_s", "stop_target_age_s",
+            "superseded_states", "dropped_stop_targets"} <= keys
 
 
 def expect_status(peer, t, status, timeout=3.0):
