@@ -11,7 +11,7 @@ speed_advisor:
     penalty: 0.0                 # transient penalty fraction (paper section 4)
     default_speed_limit_mps: 20.0
     warm_max_iterations: 20
-    time_budget_ms: 0.0          # 0: no wall-time budget per plan
+    time_budget_ms: 0.0          # 0: no wall-time budget per plan (launch_notes.md: why)
     dead_band_mps: 0.3           # the advised speed moves only by more than this
     diagnostics_period_s: 1.0
     frame_id: base_link
