@@ -159,9 +159,9 @@ def test_clock_jumps_back_like_a_looping_bag(sim_node):
 
 
 @pytest.mark.xfail(strict=False, reason="the planner is too slow for it: a warm re-plan at N = 400 "
-                   "takes 100-450 ms on a shared 2-core machine (7-20 SQP iterations: this vehicle "
-                   "never follows the plan), so the node makes 6-20 of the 40 plans (passes about one "
-                   "run in five); a time budget short enough for 20 (time_budget_ms <= 80) turns about "
+                   "takes 100-530 ms on a shared 2-core machine (7-20 SQP iterations: this vehicle "
+                   "never follows the plan), so the node makes 6-20 of the 40 plans with p99 160-530 ms "
+                   "(passed 1 run of 15); a time budget short enough for 20 (time_budget_ms <= 80) turns about "
                    "one re-plan per burst into FALLBACK_DEFAULT (tests/time_budget.rs)")
 def test_burst_of_1khz_vehicle_state(sim_node):
     """2000 VehicleStates at 1 kHz (simulated time 10x faster: a re-plan every 50
