@@ -9,8 +9,7 @@
 //! the DDS readers or `/clock`. Every input's time is taken when it is received.
 
 use super::display::{DisplayArgs, DisplayFeed, FrameBuilder};
-use super::worker::Worker;
-use super::worker::{Mailbox, STOP_TARGET_BOUND};
+use super::worker::{Mailbox, Worker, STOP_TARGET_BOUND};
 use super::WallClock;
 use anyhow::{anyhow, Context as _, Result};
 use clap::Args;
