@@ -751,7 +751,13 @@ impl Advisor {
             // Stopping short by less than the tolerance (the problem's grid and this one
             // differ): brake a little more gently so that the plan ends at the stop.
             if overshoot < 0.0 && -overshoot <= self.config.arrival_tolerance_m && v0 > 0.0 {
-                let (mut lo, mut hi) = (0.5 * d_max, d_max);
+                // The distance falls as the deceleration grows (and stays flat once one
+                // step brakes to rest): halve until it covers the stop, then bisect.
+                let (mut lo, mut hi) = (d_max, d_max);
+                while braking_profile(v0, lo, dt).distance_m() < x_r && lo > 1e-3 * d_max {
+                    hi = lo;
+                    lo *= 0.5;
+                }
                 if braking_profile(v0, lo, dt).distance_m() >= x_r {
                     for _ in 0..100 {
                         let mid = 0.5 * (lo + hi);

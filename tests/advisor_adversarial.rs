@@ -509,3 +509,26 @@ fn braking_plan_just_short_of_the_stop_ends_at_it() {
     ];
     run(&events).unwrap();
 }
+
+/// Found after 91 826 cases: a stop half a step of braking away, where one step already
+/// brakes to rest at half of d_max, so a gentler braking must be searched below it.
+#[test]
+fn braking_plan_of_one_step_short_of_the_stop_ends_at_it() {
+    let events = [
+        Event::Stop {
+            dt: 0.05,
+            id: 1,
+            distance: 0.5,
+            avg: 1000000.0,
+            arrival_in: 0.0,
+            limit: 20.0,
+        },
+        Event::State {
+            dt: 0.05,
+            speed: 0.9891256250250383,
+            accel: 0.0,
+            odo_step: 0.0,
+        },
+    ];
+    run(&events).unwrap();
+}
