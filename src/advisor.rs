@@ -25,8 +25,19 @@
 //! # Validation and fallbacks
 //! Every plan is validated (finite, within every constraint to 1e-6, at rest at the stop)
 //! before it leaves. If the solver fails, overruns or returns an invalid plan, the advice
-//! is the previous plan shifted (if it is still valid for the new request), else a
-//! feasible accelerate–cruise–brake profile, and its status says so.
+//! is the previous plan shifted (if it is still valid for the new request, or can be
+//! repaired onto every constraint by [`Problem::feasible_near`]), else the request's
+//! accelerate–cruise–brake profile ([`Problem::accelerate_cruise_brake`], within every
+//! limit by construction), and its status says so.
+//!
+//! **Warm starts within the envelope.** When the vehicle lags behind a plan that
+//! accelerates at the motor's limit, the previous plan shifted to the new start asks
+//! the first steps for more than the motor gives (within `a_max`, beyond the torque or
+//! power limit), and the warm SQP (small trust region, few iterations) used to end
+//! outside the envelope. Such a warm start is repaired onto every constraint first
+//! ([`Problem::feasible_near`]), so the warm SQP starts feasible; since the repaired
+//! plan is no longer the tail of an optimal one, the request's accelerate–cruise–brake
+//! profile is polished too and the better valid plan kept.
 //!
 //! # Statuses
 //! See [`AdviceStatus`]: every abnormal input gets its own status and a one-line detail
@@ -43,7 +54,7 @@ use crate::map::Powertrain;
 use crate::planner::{feasible_seed, Planner};
 use crate::problem::{Grid, Problem, ProblemError, Request};
 use crate::profile::SpeedProfile;
-use crate::sqp::{SqpResult, SqpSettings, SqpStatus, Stopwatch};
+use crate::sqp::{Multipliers, SqpResult, SqpSettings, SqpStatus, Stopwatch};
 use crate::typical::TypicalProfile;
 use crate::vehicle::Vehicle;
 use std::time::Duration;
@@ -290,6 +301,113 @@ fn check(
             reason,
         })
     }
+}
+
+/// Largest constraint violation of a plan the advisor publishes (m/s, m, m/s² or a
+/// fraction of an envelope limit).
+const VALID_TOL: f64 = 1e-6;
+
+/// A previous plan from `shift_s` seconds on, on the problem's grid, starting at the
+/// problem's `v_0` and ending at rest (as the planner's warm start shifts it).
+fn shifted_plan(problem: &Problem, previous: &SpeedProfile, shift_s: f64) -> SpeedProfile {
+    let n = problem.n_steps;
+    let mut speeds: Vec<f64> = (0..=n)
+        .map(|k| previous.speed_at(shift_s + k as f64 * problem.dt_s))
+        .collect();
+    speeds[0] = problem.v0_mps();
+    speeds[n] = 0.0;
+    SpeedProfile::new(problem.dt_s, speeds)
+}
+
+/// The warm start for a previous plan that, shifted onto the new problem (and projected
+/// onto its linear constraints, as the planner does), leaves the motor envelope: the
+/// same guess repaired onto every constraint ([`Problem::feasible_near`]), on the new
+/// grid, with the previous multipliers shifted alike. `None` when the shifted plan is
+/// within every constraint already (the planner's own warm start is used), or when it
+/// cannot be repaired.
+///
+/// This happens when the vehicle lags behind a plan that accelerates at the envelope:
+/// the shifted plan then asks the first steps for an acceleration within `a_max` but
+/// beyond the motor's torque, and the warm SQP (small trust region, few iterations)
+/// ended on a plan still 1.4 % outside the envelope (7 default fallbacks on the FTP-75
+/// closed loop, vehicle type 1, map type 2).
+fn repaired_warm_start(problem: &Problem, previous: &SqpResult, shift_s: f64) -> Option<SqpResult> {
+    let guess = shifted_plan(problem, &previous.profile, shift_s);
+    let r = problem.constraint_violation(&guess);
+    let linear_ok = [r.start, r.end, r.distance, r.speed, r.accel]
+        .iter()
+        .all(|&x| x <= 1e-9);
+    let guess = if linear_ok {
+        guess
+    } else {
+        crate::sqp::project(problem, &guess)?
+    };
+    if problem.constraint_violation(&guess).is_feasible(VALID_TOL) {
+        return None;
+    }
+    let profile = problem.feasible_near(&guess)?;
+    let old_dt = previous.profile.dt_s;
+    let multipliers =
+        previous
+            .multipliers
+            .shifted(shift_s / old_dt, old_dt, problem.dt_s, problem.n_steps);
+    Some(SqpResult {
+        profile,
+        multipliers,
+        ..previous.clone()
+    })
+}
+
+/// A warm re-plan from a repaired start ([`repaired_warm_start`]). The repaired plan
+/// is no longer the tail of an optimal one (the vehicle is behind it), so the SQP
+/// also polishes the request's accelerate–cruise–brake profile from a cold start,
+/// within what is left of the time budget, and the better valid plan is kept.
+///
+/// Measured on the FTP-75 closed loop (vehicle type 1, map type 2, 3.2 km legs): the
+/// repaired start alone ended in a basin 5–6 % above the one the accelerate–cruise–brake
+/// start reaches, +4 % driven energy on those legs; with both, +0.3 % against the old
+/// default fallbacks (mean of four driver seeds) and no fallback.
+fn polish_repaired(
+    planner: &mut Planner,
+    budget: Option<Duration>,
+    problem: &Problem,
+    start: &SqpResult,
+    clock: &dyn Stopwatch,
+) -> crate::planner::Plan {
+    let mut plan = planner.replan(problem, start, 0.0, clock);
+    let Some(profile) = problem.accelerate_cruise_brake() else {
+        return plan;
+    };
+    let left = budget.map(|b| b.saturating_sub(plan.result.solve_time));
+    if left.is_some_and(|l| l.is_zero()) {
+        return plan;
+    }
+    planner.settings_mut().time_budget = left;
+    let cold = SqpResult {
+        profile,
+        multipliers: Multipliers::default(),
+        ..start.clone()
+    };
+    let other = planner.replan(problem, &cold, 0.0, clock);
+    planner.settings_mut().time_budget = budget;
+    let valid = |r: &SqpResult| {
+        r.status != SqpStatus::QpFailed
+            && problem
+                .constraint_violation(&r.profile)
+                .is_feasible(VALID_TOL)
+    };
+    let (iterations, time) = (
+        plan.result.iterations + other.result.iterations,
+        plan.result.solve_time + other.result.solve_time,
+    );
+    let better = valid(&other.result)
+        && (!valid(&plan.result) || other.result.energy.total_j < plan.result.energy.total_j);
+    if better {
+        plan = other;
+    }
+    plan.result.iterations = iterations;
+    plan.result.solve_time = time;
+    plan
 }
 
 fn finite_or_zero(x: f64) -> f64 {
@@ -697,14 +815,16 @@ impl Advisor {
         ) {
             Ok(p) => Some(p),
             Err(ProblemError::TooFast {
-                max_avg_speed_mps, ..
+                max_avg_speed_mps,
+                limit,
+                ..
             }) => {
                 request.duration_s = x_r / (0.97 * max_avg_speed_mps);
                 let late = request.duration_s - t_r;
                 if late > self.config.arrival_slack_s {
                     status = AdviceStatus::Unreachable;
                     detail = format!(
-                        "cannot reach stop {} in {:.1} s; arriving in {:.1} s instead",
+                        "cannot reach stop {} in {:.1} s (bound by {limit}); arriving in {:.1} s instead",
                         seg.stop_id, t_r, request.duration_s
                     );
                 } else {
@@ -773,8 +893,18 @@ impl Advisor {
         let plan = match &prev {
             Some((result, at)) => {
                 settings.max_iter = self.config.warm_max_iterations;
-                self.planner
-                    .replan(&problem, result, (now_s - at).max(0.0), clock)
+                let shift = (now_s - at).max(0.0);
+                match repaired_warm_start(&problem, result, shift) {
+                    // Already on the new grid: shifted by nothing.
+                    Some(start) => polish_repaired(
+                        &mut self.planner,
+                        self.config.time_budget,
+                        &problem,
+                        &start,
+                        clock,
+                    ),
+                    None => self.planner.replan(&problem, result, shift, clock),
+                }
             }
             None => {
                 settings.max_iter = SqpSettings::default().max_iter;
@@ -784,7 +914,7 @@ impl Advisor {
         let result = plan.result;
         let valid = |p: &SpeedProfile| {
             p.speeds_mps.iter().all(|v| v.is_finite())
-                && problem.constraint_violation(p).is_feasible(1e-6)
+                && problem.constraint_violation(p).is_feasible(VALID_TOL)
         };
         let mut chosen = if valid(&result.profile) && result.status != SqpStatus::QpFailed {
             if status == AdviceStatus::Optimal && result.status != SqpStatus::Solved {
@@ -798,24 +928,27 @@ impl Advisor {
         if chosen.is_none() {
             // Fallback 1: the previous plan shifted onto the new grid.
             if let Some((prev_result, at)) = &prev {
-                let shift = (now_s - at).max(0.0);
-                let n = problem.n_steps;
-                let mut speeds: Vec<f64> = (0..=n)
-                    .map(|k| {
-                        prev_result
-                            .profile
-                            .speed_at(shift + k as f64 * problem.dt_s)
-                    })
-                    .collect();
-                speeds[0] = problem.v0_mps();
-                speeds[n] = 0.0;
-                if let Some(p) =
-                    crate::sqp::project(&problem, &SpeedProfile::new(problem.dt_s, speeds))
-                {
+                let shifted = shifted_plan(&problem, &prev_result.profile, (now_s - at).max(0.0));
+                let projected = crate::sqp::project(&problem, &shifted);
+                // Within the linear constraints but outside the motor envelope (the
+                // vehicle lags behind the plan): repaired onto every constraint.
+                let repaired = || {
+                    projected
+                        .as_ref()
+                        .and_then(|p| problem.feasible_near(p))
+                        .or_else(|| problem.feasible_near(&shifted))
+                };
+                let candidate = match projected.clone().filter(|p| valid(p)) {
+                    Some(p) => Some((p, "")),
+                    None => repaired().map(|p| (p, " and repaired onto the motor envelope")),
+                };
+                if let Some((p, how)) = candidate {
                     if valid(&p) {
                         status = AdviceStatus::FallbackPrevious;
-                        detail =
-                            format!("solver {}: previous plan shifted", result.status.as_str());
+                        detail = format!(
+                            "solver {}: previous plan shifted{how}",
+                            result.status.as_str()
+                        );
                         chosen = Some(SqpResult {
                             energy: problem.energy_model().evaluate(&p),
                             profile: p,
@@ -831,7 +964,11 @@ impl Advisor {
                 "solver {}: accelerate-cruise-brake profile",
                 result.status.as_str()
             );
-            let p = feasible_seed(&problem);
+            // Within every limit by construction (the planner's seed, a blend, can
+            // leave the power limits on a descent).
+            let p = problem
+                .accelerate_cruise_brake()
+                .unwrap_or_else(|| feasible_seed(&problem));
             SqpResult {
                 energy: problem.energy_model().evaluate(&p),
                 profile: p,

@@ -353,3 +353,164 @@ fn a_stop_reached_is_not_restarted_by_targets_repeating_its_id() {
         .expect("a plan for the next stop");
     assert!(next.status.has_plan() && next.stop_id == 8, "{next:?}");
 }
+
+/// Drives `route` in closed loop with the simulator's lagging driver (0.7 s) and returns
+/// every advice with the leg results.
+fn simulate(
+    mut adv: Advisor,
+    car: &Vehicle,
+    map: &str,
+    route: &str,
+) -> (Vec<Advice>, Vec<speed_advisor::sim::LegResult>) {
+    use speed_advisor::sim::{Route, SimConfig, SimEvent, Simulator};
+    let pt = Powertrain::load(map, &car.motor).unwrap();
+    let route = Route::from_csv_str(route, "test").unwrap();
+    let mut sim = Simulator::new(car.clone(), pt, route, SimConfig::default()).unwrap();
+    let mut out = Vec::new();
+    while let Some((t, ev)) = sim.next_event() {
+        let a = match &ev {
+            SimEvent::StopTarget(m) => adv.on_stop_target(t, &m.to_advisor(), &NoClock),
+            SimEvent::VehicleState(m) => adv.on_vehicle_state(t, &m.to_advisor(), &NoClock),
+        };
+        if let Some(a) = a {
+            assert_finite(&a);
+            sim.on_advice(&a);
+            out.push(a);
+        }
+    }
+    (out, sim.results().to_vec())
+}
+
+/// The largest violation of any constraint by an advised plan, on the problem it solves:
+/// from its first speed over its distance to go, in its duration, at the speed limit.
+///
+/// The braking profile published when the stop is closer than the braking distance
+/// (no problem can be posed) is checked against `d_max` only.
+fn plan_violation(car: &Vehicle, map: &str, a: &Advice, v_max: f64) -> f64 {
+    let pt = Powertrain::load(map, &car.motor).unwrap();
+    let n = a.speeds_mps.len() - 1;
+    if a.detail.contains("braking at d_max") {
+        return a
+            .speeds_mps
+            .windows(2)
+            .map(|w| (w[0] - w[1]) / a.dt_s - car.max_decel_mps2)
+            .fold(0.0, f64::max);
+    }
+    let req = Request {
+        distance_m: a.distances_to_go_m[0],
+        duration_s: n as f64 * a.dt_s,
+        v0_mps: a.speeds_mps[0],
+        v_max_mps: v_max,
+        grid: speed_advisor::problem::Grid::Steps(n),
+        ..Request::stop_to_stop(1.0, 1.0)
+    };
+    // A plan within every constraint makes its own problem pass the reachability check
+    // (the fastest profile is the largest feasible speed at every node).
+    let p = Problem::new(car.clone(), pt, req)
+        .unwrap_or_else(|e| panic!("{} at {} s: {e}", a.status.as_str(), a.stamp_s));
+    let profile = speed_advisor::SpeedProfile::new(a.dt_s, a.speeds_mps.clone());
+    p.constraint_violation(&profile).max()
+}
+
+#[test]
+fn a_leg_just_beyond_the_motor_power_is_unreachable_not_a_fallback() {
+    // 2 km at a 30 m/s speed limit: the fastest profile within a_max, d_max and v_max
+    // averages 25.83 m/s, within type 1's 80 kW (and 50 kW of regeneration) 25.48 m/s.
+    // The leg asks 25.45 m/s: feasible at the start, but the driver's 0.7 s lag makes the
+    // remaining time infeasible, because of the motor only.
+    let car = Vehicle::load("type1").unwrap();
+    let pt = Powertrain::load("type2", &car.motor).unwrap();
+    let v_max = 30.0;
+    let req = |avg: f64| Request {
+        v_max_mps: v_max,
+        ..Request::stop_to_stop(2000.0, avg)
+    };
+    let limit = match Problem::new(car.clone(), pt.clone(), req(25.6)) {
+        Err(speed_advisor::problem::ProblemError::TooFast { limit, .. }) => limit,
+        other => panic!("{other:?}"),
+    };
+    assert!(limit.to_string().contains("peak_power_w"), "{limit}");
+    assert!(Problem::new(car.clone(), pt, req(25.45)).is_ok());
+    let config = AdvisorConfig {
+        default_speed_limit_mps: v_max,
+        ..AdvisorConfig::default()
+    };
+    let adv = Advisor::new(
+        car.clone(),
+        Powertrain::load("type2", &car.motor).unwrap(),
+        config,
+    )
+    .unwrap();
+    let (out, legs) = simulate(adv, &car, "type2", "2000,25.45,5\n");
+    assert_eq!(legs.len(), 1);
+    assert_eq!(
+        legs[0].outcome,
+        speed_advisor::sim::LegOutcome::Arrived,
+        "{legs:?}"
+    );
+    let plans: Vec<&Advice> = out.iter().filter(|a| a.status.has_plan()).collect();
+    assert!(plans.len() > 100, "{} plans", plans.len());
+    for a in &plans {
+        assert!(
+            matches!(
+                a.status,
+                AdviceStatus::Optimal | AdviceStatus::Converging | AdviceStatus::Unreachable
+            ),
+            "{} at {} s: {}",
+            a.status.as_str(),
+            a.stamp_s,
+            a.detail
+        );
+        let viol = plan_violation(&car, "type2", a, v_max);
+        assert!(
+            viol <= 1e-6,
+            "{} at {} s violates a constraint by {viol}",
+            a.status.as_str(),
+            a.stamp_s
+        );
+    }
+    // The lag made it unreachable, and the advice says which limit.
+    let unreachable: Vec<&&Advice> = plans
+        .iter()
+        .filter(|a| a.status == AdviceStatus::Unreachable)
+        .collect();
+    assert!(!unreachable.is_empty());
+    assert!(
+        unreachable
+            .iter()
+            .any(|a| a.detail.contains("motor.peak_power_w = 80000 W")),
+        "{:?}",
+        unreachable.iter().map(|a| &a.detail).collect::<Vec<_>>()
+    );
+}
+
+#[test]
+fn the_ftp75_long_leg_re_plans_within_the_envelope_after_the_drivers_lag() {
+    // The FTP-75's 3.2 km leg at 18.56 m/s (type 1, map type 2): the first plan
+    // accelerates at the torque limit; the driver starts 0.7 s late, and the plan shifted
+    // to their speed asks for more than 280 N·m. Those warm re-plans used to end 1.4 %
+    // outside the envelope and fall back to the default profile.
+    let car = Vehicle::load("type1").unwrap();
+    let adv = advisor("type2");
+    let (out, legs) = simulate(adv, &car, "type2", "3154.857,18.558,5\n");
+    assert_eq!(legs[0].outcome, speed_advisor::sim::LegOutcome::Arrived);
+    for a in out.iter().filter(|a| a.status.has_plan()) {
+        assert!(
+            !matches!(
+                a.status,
+                AdviceStatus::FallbackDefault | AdviceStatus::FallbackPrevious
+            ),
+            "{} at {} s: {}",
+            a.status.as_str(),
+            a.stamp_s,
+            a.detail
+        );
+        let viol = plan_violation(&car, "type2", a, 20.0);
+        assert!(
+            viol <= 1e-6,
+            "{} at {} s: {viol}",
+            a.status.as_str(),
+            a.stamp_s
+        );
+    }
+}
