@@ -36,8 +36,9 @@
 //! power limit), and the warm SQP (small trust region, few iterations) used to end
 //! outside the envelope. Such a warm start is repaired onto every constraint first
 //! ([`Problem::feasible_near`]), so the warm SQP starts feasible; since the repaired
-//! plan is no longer the tail of an optimal one, the request's accelerate–cruise–brake
-//! profile is polished too and the better valid plan kept.
+//! plan is no longer the tail of an optimal one, when the shifted plan was more than
+//! 0.1 % outside the envelope the request's accelerate–cruise–brake profile is polished
+//! too and the better valid plan kept.
 //!
 //! # Statuses
 //! See [`AdviceStatus`]: every abnormal input gets its own status and a one-line detail
@@ -307,6 +308,14 @@ fn check(
 /// fraction of an envelope limit).
 const VALID_TOL: f64 = 1e-6;
 
+/// Envelope violation (fraction of the limit) of a shifted previous plan above which
+/// the accelerate–cruise–brake profile is polished too ([`polish_repaired`]). Measured
+/// on the FTP-75 closed loop (vehicle type 1, map type 2): of 247 repaired warm starts,
+/// 211 were below 1 % (power-limited pulses shifted by a few centimetres), and there the
+/// second start never gave the better plan; of the 36 above 1 % (the lagged start of a
+/// leg) it did 4 times.
+const SECOND_START_VIOLATION: f64 = 1e-3;
+
 /// A previous plan from `shift_s` seconds on, on the problem's grid, starting at the
 /// problem's `v_0` and ending at rest (as the planner's warm start shifts it).
 fn shifted_plan(problem: &Problem, previous: &SpeedProfile, shift_s: f64) -> SpeedProfile {
@@ -322,18 +331,27 @@ fn shifted_plan(problem: &Problem, previous: &SpeedProfile, shift_s: f64) -> Spe
 /// The warm start for a previous plan that, shifted onto the new problem (and projected
 /// onto its linear constraints, as the planner does), leaves the motor envelope: the
 /// same guess repaired onto every constraint ([`Problem::feasible_near`]), on the new
-/// grid, with the previous multipliers shifted alike. `None` when the shifted plan is
-/// within every constraint already (the planner's own warm start is used), or when it
-/// cannot be repaired.
+/// grid, with the previous multipliers shifted alike, and the shifted plan's envelope
+/// violation. `None` when the shifted plan is within every constraint already (the
+/// planner's own warm start is used), or when it cannot be repaired.
 ///
 /// This happens when the vehicle lags behind a plan that accelerates at the envelope:
 /// the shifted plan then asks the first steps for an acceleration within `a_max` but
 /// beyond the motor's torque, and the warm SQP (small trust region, few iterations)
 /// ended on a plan still 1.4 % outside the envelope (7 default fallbacks on the FTP-75
 /// closed loop, vehicle type 1, map type 2).
-fn repaired_warm_start(problem: &Problem, previous: &SqpResult, shift_s: f64) -> Option<SqpResult> {
+fn repaired_warm_start(
+    problem: &Problem,
+    previous: &SqpResult,
+    shift_s: f64,
+) -> Option<(SqpResult, f64)> {
     let guess = shifted_plan(problem, &previous.profile, shift_s);
     let r = problem.constraint_violation(&guess);
+    // Screened without the projection (a QP the planner then solves again): a shifted
+    // plan inside the envelope is left to the planner as it is.
+    if r.envelope <= VALID_TOL {
+        return None;
+    }
     let linear_ok = [r.start, r.end, r.distance, r.speed, r.accel]
         .iter()
         .all(|&x| x <= 1e-9);
@@ -342,7 +360,8 @@ fn repaired_warm_start(problem: &Problem, previous: &SqpResult, shift_s: f64) ->
     } else {
         crate::sqp::project(problem, &guess)?
     };
-    if problem.constraint_violation(&guess).is_feasible(VALID_TOL) {
+    let violation = problem.constraint_violation(&guess);
+    if violation.is_feasible(VALID_TOL) {
         return None;
     }
     let profile = problem.feasible_near(&guess)?;
@@ -351,15 +370,19 @@ fn repaired_warm_start(problem: &Problem, previous: &SqpResult, shift_s: f64) ->
         previous
             .multipliers
             .shifted(shift_s / old_dt, old_dt, problem.dt_s, problem.n_steps);
-    Some(SqpResult {
-        profile,
-        multipliers,
-        ..previous.clone()
-    })
+    Some((
+        SqpResult {
+            profile,
+            multipliers,
+            ..previous.clone()
+        },
+        violation.envelope,
+    ))
 }
 
-/// A warm re-plan from a repaired start ([`repaired_warm_start`]). The repaired plan
-/// is no longer the tail of an optimal one (the vehicle is behind it), so the SQP
+/// A warm re-plan from a start repaired from far outside the envelope
+/// ([`repaired_warm_start`], [`SECOND_START_VIOLATION`]). The repaired plan is no
+/// longer the tail of an optimal one (the vehicle is behind it), so the SQP
 /// also polishes the request's accelerate–cruise–brake profile from a cold start,
 /// within what is left of the time budget, and the better valid plan is kept.
 ///
@@ -896,13 +919,16 @@ impl Advisor {
                 let shift = (now_s - at).max(0.0);
                 match repaired_warm_start(&problem, result, shift) {
                     // Already on the new grid: shifted by nothing.
-                    Some(start) => polish_repaired(
-                        &mut self.planner,
-                        self.config.time_budget,
-                        &problem,
-                        &start,
-                        clock,
-                    ),
+                    Some((start, violation)) if violation > SECOND_START_VIOLATION => {
+                        polish_repaired(
+                            &mut self.planner,
+                            self.config.time_budget,
+                            &problem,
+                            &start,
+                            clock,
+                        )
+                    }
+                    Some((start, _)) => self.planner.replan(&problem, &start, 0.0, clock),
                     None => self.planner.replan(&problem, result, shift, clock),
                 }
             }
