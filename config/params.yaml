@@ -12,6 +12,7 @@ speed_advisor:
     default_speed_limit_mps: 20.0
     warm_max_iterations: 20
     time_budget_ms: 0.0          # 0: no wall-time budget per plan (launch_notes.md: why)
+    warm_time_budget_ms: 50.0    # wall-time budget of a warm re-plan; 0: none
     dead_band_mps: 0.3           # the advised speed moves only by more than this
     diagnostics_period_s: 1.0
     frame_id: base_link

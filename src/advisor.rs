@@ -107,6 +107,10 @@ pub struct AdvisorConfig {
     pub warm_max_iterations: usize,
     /// Wall-time budget of one plan (checked with the injected stopwatch).
     pub time_budget: Option<Duration>,
+    /// Wall-time budget of one warm re-plan (the smaller of this and `time_budget`
+    /// applies). A re-plan cut by it publishes its best valid iterate as `CONVERGING`,
+    /// and the next re-plan continues from there.
+    pub warm_time_budget: Option<Duration>,
     /// Dead band of the advised speed, m/s.
     pub dead_band_mps: f64,
     /// Within this distance and below 0.5 m/s the vehicle has arrived, m.
@@ -129,6 +133,7 @@ impl Default for AdvisorConfig {
             penalty: TransientPenalty::default(),
             warm_max_iterations: 20,
             time_budget: None,
+            warm_time_budget: None,
             dead_band_mps: 0.3,
             arrival_tolerance_m: 2.0,
             passed_tolerance_m: 5.0,
@@ -946,20 +951,19 @@ impl Advisor {
         let settings = self.planner.settings_mut();
         settings.time_budget = self.config.time_budget;
         let prev = seg.last.clone();
+        let warm_budget = match (self.config.time_budget, self.config.warm_time_budget) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        };
         let plan = match &prev {
             Some((result, at)) => {
                 settings.max_iter = self.config.warm_max_iterations;
+                settings.time_budget = warm_budget;
                 let shift = (now_s - at).max(0.0);
                 match repaired_warm_start(&problem, result, shift) {
                     // Already on the new grid: shifted by nothing.
                     Some((start, violation)) if violation > SECOND_START_VIOLATION => {
-                        polish_repaired(
-                            &mut self.planner,
-                            self.config.time_budget,
-                            &problem,
-                            &start,
-                            clock,
-                        )
+                        polish_repaired(&mut self.planner, warm_budget, &problem, &start, clock)
                     }
                     Some((start, _)) => self.planner.replan(&problem, &start, 0.0, clock),
                     None => self.planner.replan(&problem, result, shift, clock),

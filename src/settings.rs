@@ -52,6 +52,7 @@ pub const KNOWN_PARAMETERS: &[&str] = &[
     "default_speed_limit_mps",
     "warm_max_iterations",
     "time_budget_ms",
+    "warm_time_budget_ms",
     "dead_band_mps",
     "topics.stop_target",
     "topics.vehicle_state",
@@ -97,6 +98,12 @@ fn get_bool(a: &RosArgs, name: &str, default: bool) -> Result<bool, ParamsError>
     }
 }
 
+/// Default `warm_time_budget_ms`: a warm re-plan that follows the plan takes one QP
+/// (4–6 ms at N = 300); one that re-optimizes because the vehicle is off its plan takes
+/// 100–530 ms at N = 400, longer than the 0.5 s re-plan period on a loaded machine. Cut
+/// at 50 ms it publishes its best valid iterate, and the next re-plan continues.
+pub const DEFAULT_WARM_TIME_BUDGET_MS: f64 = 50.0;
+
 impl NodeSettings {
     /// The settings from parsed parameters and `--ros-args`; unknown names and values of
     /// the wrong type are errors naming the parameter.
@@ -113,6 +120,7 @@ impl NodeSettings {
         }
         let dt_s = get_f64(a, "dt_s", 0.5)?;
         let budget_ms = get_f64(a, "time_budget_ms", 0.0)?;
+        let warm_budget_ms = get_f64(a, "warm_time_budget_ms", DEFAULT_WARM_TIME_BUDGET_MS)?;
         let advisor = AdvisorConfig {
             dt_s,
             replan_period_s: get_f64(a, "replan_period_s", dt_s)?,
@@ -122,6 +130,8 @@ impl NodeSettings {
             warm_max_iterations: get_f64(a, "warm_max_iterations", 20.0)?.clamp(1.0, 1e6) as usize,
             time_budget: (budget_ms > 0.0)
                 .then(|| Duration::from_secs_f64(budget_ms.min(1e9) / 1e3)),
+            warm_time_budget: (warm_budget_ms > 0.0)
+                .then(|| Duration::from_secs_f64(warm_budget_ms.min(1e9) / 1e3)),
             dead_band_mps: get_f64(a, "dead_band_mps", 0.3)?,
             ..AdvisorConfig::default()
         };

@@ -14,6 +14,9 @@
 //! publishes the accelerate–cruise–brake profile (about 1.8 times the energy of the
 //! plan before); the following re-plans take about 10 periods to come back.
 //! Without a budget (20 warm iterations) the same sequence stays valid throughout.
+//!
+//! Fixed by repairing the warm start onto the envelope before the SQP (`advisor`): every
+//! re-plan of the sequence must now be valid and none a fallback.
 
 use speed_advisor::advisor::{AdviceStatus, Advisor, AdvisorConfig, StopTarget, VehicleState};
 use speed_advisor::map::Powertrain;
@@ -33,9 +36,7 @@ impl Stopwatch for Ticks {
     }
 }
 
-// Run with `cargo test --release --test time_budget -- --ignored`.
 #[test]
-#[ignore = "not met: a budget-cut warm re-plan from an envelope-infeasible start becomes FALLBACK_DEFAULT (at t = 5.3 s here)"]
 fn a_budget_cut_re_plan_stays_valid_when_the_vehicle_does_not_follow() {
     let vehicle = Vehicle::load("type1").unwrap();
     let powertrain = Powertrain::load("type2", &vehicle.motor).unwrap();

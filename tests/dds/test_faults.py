@@ -158,11 +158,10 @@ def test_clock_jumps_back_like_a_looping_bag(sim_node):
     assert all(q.stop_id in (0, 400) for q in peer.profiles[n_before:])
 
 
-@pytest.mark.xfail(strict=False, reason="the planner is too slow for it: a warm re-plan at N = 400 "
-                   "takes 100-530 ms on a shared 2-core machine (7-20 SQP iterations: this vehicle "
-                   "never follows the plan), so the node makes 6-20 of the 40 plans with p99 160-530 ms "
-                   "(passed 1 run of 15); a time budget short enough for 20 (time_budget_ms <= 80) turns about "
-                   "one re-plan per burst into FALLBACK_DEFAULT (tests/time_budget.rs)")
+@pytest.mark.xfail(strict=False, reason="1 run in 10 fails: with the default warm_time_budget_ms (50) "
+                   "the node makes 31-33 of the 40 plans, latency max 76-98 ms, but a budget-cut warm "
+                   "re-plan can end 1e-6 outside the constraints, and the advisor then publishes the "
+                   "previous plan shifted (FALLBACK_PREVIOUS), which this test does not accept")
 def test_burst_of_1khz_vehicle_state(sim_node):
     """2000 VehicleStates at 1 kHz (simulated time 10x faster: a re-plan every 50
     states, 40 in all) on a 2000 m segment (N = 400): the node keeps up, every re-plan
