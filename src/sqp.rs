@@ -57,6 +57,11 @@ use std::time::Duration;
 /// Energy unit inside the QP, J (the QP works in kJ).
 const ENERGY_SCALE_J: f64 = 1000.0;
 
+/// Envelope violation (fraction of a limit) within which an iterate counts as inside the
+/// motor envelope; a run that stops early (iteration or time budget, stall, failed QP)
+/// outside it returns the best iterate inside it instead, if it met one.
+const ENVELOPE_FEASIBLE: f64 = 1e-7;
+
 /// A source of elapsed time, injected so that the core reads no clock itself.
 pub trait Stopwatch {
     /// Time elapsed since the stopwatch's origin (any fixed instant, e.g. its creation).
@@ -125,12 +130,13 @@ impl Default for SqpSettings {
 pub enum SqpStatus {
     /// KKT residual below tolerance.
     Solved,
-    /// Iteration limit reached; the last accepted iterate is returned.
+    /// Iteration limit reached; the last accepted iterate is returned (or, if that is
+    /// outside the motor envelope, the best accepted one inside it).
     MaxIterations,
     /// No further decrease possible (trust region collapsed or no predicted decrease)
     /// while the KKT residual is still above tolerance.
     Stalled,
-    /// The time budget ran out.
+    /// The time budget ran out; returned as for `MaxIterations`.
     TimeBudget,
     /// A QP failed (numerical error); the last accepted iterate is returned.
     QpFailed,
@@ -964,6 +970,11 @@ impl Sqp {
         // Weight of the negative-curvature correction (see `modified_ldl`), adapted to the
         // ratio of actual to predicted decrease.
         let mut kappa = 1.0f64;
+        // The best iterate within the motor envelope so far (merit, speeds, multipliers):
+        // returned instead of the last one when the run stops early outside it.
+        let within = |lin: &Linearization| lin.env.iter().all(|&c| c <= ENVELOPE_FEASIBLE);
+        let mut best_within: Option<(f64, Vec<f64>, Multipliers)> =
+            within(&lin).then(|| (phi, v.clone(), mult.clone()));
         while iterations < self.settings.max_iter {
             if let Some(budget) = self.settings.time_budget {
                 if clock.elapsed().saturating_sub(t_start) >= budget {
@@ -1088,6 +1099,9 @@ impl Sqp {
                 lin = trial_lin;
                 phi = trial_phi;
                 mult = new_mult;
+                if within(&lin) && best_within.as_ref().is_none_or(|b| phi <= b.0) {
+                    best_within = Some((phi, v.clone(), mult.clone()));
+                }
                 need_hessian = true;
                 if rho > 1.5 && !tr_active {
                     kappa = (kappa * 0.5).max(0.05);
@@ -1111,6 +1125,12 @@ impl Sqp {
                     status = SqpStatus::Stalled;
                     break;
                 }
+            }
+        }
+        if status != SqpStatus::Solved && !within(&self.linearize(problem, &v, k_pen)) {
+            if let Some((_, bv, bm)) = best_within {
+                v = bv;
+                mult = bm;
             }
         }
         let profile = SpeedProfile::new(problem.dt_s, v);

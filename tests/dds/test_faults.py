@@ -158,10 +158,6 @@ def test_clock_jumps_back_like_a_looping_bag(sim_node):
     assert all(q.stop_id in (0, 400) for q in peer.profiles[n_before:])
 
 
-@pytest.mark.xfail(strict=False, reason="1 run in 10 fails: with the default warm_time_budget_ms (50) "
-                   "the node makes 31-33 of the 40 plans, latency max 76-98 ms, but a budget-cut warm "
-                   "re-plan can end 1e-6 outside the constraints, and the advisor then publishes the "
-                   "previous plan shifted (FALLBACK_PREVIOUS), which this test does not accept")
 def test_burst_of_1khz_vehicle_state(sim_node):
     """2000 VehicleStates at 1 kHz (simulated time 10x faster: a re-plan every 50
     states, 40 in all) on a 2000 m segment (N = 400): the node keeps up, every re-plan
@@ -170,8 +166,10 @@ def test_burst_of_1khz_vehicle_state(sim_node):
     The node's side holds: the advisor runs on its own thread behind a mailbox where the
     latest state wins (about 1940 of the 2000 are superseded), so the DDS readers and
     /clock never wait for a plan, nothing goes STALE and every plan is for the state it
-    was made from. What fails is the planner's speed: at least half the re-plans means
-    one per 100 ms of wall time."""
+    was made from. At least half the re-plans means one per 100 ms of wall time: warm
+    re-plans are cut at warm_time_budget_ms (50 by default), from warm starts repaired
+    onto the motor envelope, and a cut SQP returns its best iterate within the envelope,
+    so every plan stays OPTIMAL or CONVERGING."""
     peer, proc, _ = sim_node
     t0 = 40_000.0
     peer.tick(t0)
