@@ -338,18 +338,6 @@ const VALID_TOL: f64 = 1e-6;
 /// leg) it did 4 times.
 const SECOND_START_VIOLATION: f64 = 1e-3;
 
-/// A previous plan from `shift_s` seconds on, on the problem's grid, starting at the
-/// problem's `v_0` and ending at rest (as the planner's warm start shifts it).
-fn shifted_plan(problem: &Problem, previous: &SpeedProfile, shift_s: f64) -> SpeedProfile {
-    let n = problem.n_steps;
-    let mut speeds: Vec<f64> = (0..=n)
-        .map(|k| previous.speed_at(shift_s + k as f64 * problem.dt_s))
-        .collect();
-    speeds[0] = problem.v0_mps();
-    speeds[n] = 0.0;
-    SpeedProfile::new(problem.dt_s, speeds)
-}
-
 /// The warm start for a previous plan that, shifted onto the new problem (and projected
 /// onto its linear constraints, as the planner does), leaves the motor envelope: the
 /// same guess repaired onto every constraint ([`Problem::feasible_near`]), on the new
@@ -367,7 +355,7 @@ fn repaired_warm_start(
     previous: &SqpResult,
     shift_s: f64,
 ) -> Option<(SqpResult, f64)> {
-    let guess = shifted_plan(problem, &previous.profile, shift_s);
+    let guess = crate::planner::shifted_guess(problem, &previous.profile, shift_s);
     let r = problem.constraint_violation(&guess);
     // Screened without the projection (a QP the planner then solves again): a shifted
     // plan inside the envelope is left to the planner as it is.
@@ -991,7 +979,11 @@ impl Advisor {
         if chosen.is_none() {
             // Fallback 1: the previous plan shifted onto the new grid.
             if let Some((prev_result, at)) = &prev {
-                let shifted = shifted_plan(&problem, &prev_result.profile, (now_s - at).max(0.0));
+                let shifted = crate::planner::shifted_guess(
+                    &problem,
+                    &prev_result.profile,
+                    (now_s - at).max(0.0),
+                );
                 let projected = crate::sqp::project(&problem, &shifted);
                 // Within the linear constraints but outside the motor envelope (the
                 // vehicle lags behind the plan): repaired onto every constraint.

@@ -93,6 +93,18 @@ pub fn feasible_seed(problem: &Problem) -> SpeedProfile {
     SpeedProfile::new(problem.dt_s, speeds)
 }
 
+/// The guess a warm start begins from: `previous` from `shift_s` seconds on, sampled on
+/// the problem's grid, starting at the problem's `v_0` and ending at rest.
+pub fn shifted_guess(problem: &Problem, previous: &SpeedProfile, shift_s: f64) -> SpeedProfile {
+    let n = problem.n_steps;
+    let mut speeds: Vec<f64> = (0..=n)
+        .map(|k| previous.speed_at(shift_s + k as f64 * problem.dt_s))
+        .collect();
+    speeds[0] = problem.v0_mps();
+    speeds[n] = 0.0;
+    SpeedProfile::new(problem.dt_s, speeds)
+}
+
 impl Planner {
     /// A planner with the given SQP settings.
     pub fn new(settings: SqpSettings) -> Self {
@@ -240,12 +252,7 @@ impl Planner {
         let old = &previous.profile;
         let n = problem.n_steps;
         let dt = problem.dt_s;
-        let mut speeds: Vec<f64> = (0..=n)
-            .map(|k| old.speed_at(shift_s + k as f64 * dt))
-            .collect();
-        speeds[0] = problem.v0_mps();
-        speeds[n] = 0.0;
-        let guess = SpeedProfile::new(dt, speeds);
+        let guess = shifted_guess(problem, old, shift_s);
         let mult = previous
             .multipliers
             .shifted(shift_s / old.dt_s, old.dt_s, dt, n);

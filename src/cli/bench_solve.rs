@@ -171,17 +171,6 @@ fn shifted(problem: &Problem, plan: &SpeedProfile, shift_s: f64) -> Result<Probl
         .with_context(|| format!("cannot pose the problem {shift_s} s later"))
 }
 
-/// The guess [`Planner::replan`] starts from.
-fn shifted_guess(problem: &Problem, plan: &SpeedProfile, shift_s: f64) -> SpeedProfile {
-    let n = problem.n_steps;
-    let mut speeds: Vec<f64> = (0..=n)
-        .map(|k| plan.speed_at(shift_s + k as f64 * problem.dt_s))
-        .collect();
-    speeds[0] = problem.v0_mps();
-    speeds[n] = 0.0;
-    SpeedProfile::new(problem.dt_s, speeds)
-}
-
 pub fn run(a: &BenchSolveArgs) -> Result<()> {
     if !(a.shift.is_finite() && a.shift > 0.0) {
         bail!("--shift {} is invalid: must be > 0 s", a.shift);
@@ -244,7 +233,7 @@ pub fn run(a: &BenchSolveArgs) -> Result<()> {
     let mut planner = Planner::default();
     planner.polish(&problem, &prev.profile);
     let warm_problem = shifted(&problem, &prev.profile, a.shift)?;
-    let warm_guess = shifted_guess(&warm_problem, &prev.profile, a.shift);
+    let warm_guess = speed_advisor::planner::shifted_guess(&warm_problem, &prev.profile, a.shift);
     let (replan, times) = timed(a.runs, budget, || {
         planner.replan(&warm_problem, &prev, a.shift, &WallClock::start())
     });
