@@ -390,8 +390,8 @@ impl Problem {
 
     /// The envelope functions `c_j ≤ 0` of the step from `va` to `vb` over `dt`, relative
     /// to their limits: `[T/T_peak − 1, Tω/P_peak − 1, −T/T_reg − 1, −Tω/P_reg − 1]`, with
-    /// `(ω, T)` the step's operating point by the energy model's quadrature. The last one
-    /// is −∞ (no limit) when `P_reg = 0`. [`Problem::constraint_violation`] and every
+    /// `(ω, T)` the step's operating point by the energy model's quadrature (every limit is
+    /// positive, see [`Vehicle::validate`]). [`Problem::constraint_violation`] and every
     /// profile built here use these same functions.
     pub fn step_envelope(&self, va: f64, vb: f64, dt: f64) -> [f64; 4] {
         let kin = self.energy_model().kinematics(va, vb, dt);
@@ -401,11 +401,7 @@ impl Problem {
             kin.torque / m.peak_torque_nm - 1.0,
             p / m.peak_power_w - 1.0,
             -kin.torque / m.regen_torque_nm - 1.0,
-            if m.regen_power_w > 0.0 {
-                -p / m.regen_power_w - 1.0
-            } else {
-                f64::NEG_INFINITY
-            },
+            -p / m.regen_power_w - 1.0,
         ]
     }
 

@@ -492,7 +492,7 @@ impl StepFns<'_> {
             kin.d_torque[0] * w + t * kin.d_omega[0],
             kin.d_torque[1] * w + t * kin.d_omega[1],
         ];
-        let preg = m.regen_power_w.max(1.0);
+        let preg = m.regen_power_w;
         (
             [
                 t / m.peak_torque_nm - 1.0,

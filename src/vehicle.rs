@@ -149,7 +149,9 @@ impl Vehicle {
 
     /// Checks every parameter for finiteness and physical range.
     pub fn validate(&self) -> Result<(), VehicleError> {
-        let positive: [(&'static str, f64); 12] = [
+        // A zero regenerative power would forbid every braking step of a plan (friction
+        // brakes are not planned), so it is rejected rather than read as "no limit".
+        let positive: [(&'static str, f64); 13] = [
             ("mass_kg", self.mass_kg),
             ("drag_area_m2", self.drag_area_m2),
             ("air_density_kg_m3", self.air_density_kg_m3),
@@ -162,6 +164,7 @@ impl Vehicle {
             ("motor.peak_power_w", self.motor.peak_power_w),
             ("motor.max_speed_rpm", self.motor.max_speed_rpm),
             ("motor.regen_torque_nm", self.motor.regen_torque_nm),
+            ("motor.regen_power_w", self.motor.regen_power_w),
         ];
         for (field, value) in positive {
             if !value.is_finite() || value <= 0.0 {
@@ -172,10 +175,9 @@ impl Vehicle {
                 });
             }
         }
-        let non_negative: [(&'static str, f64); 3] = [
+        let non_negative: [(&'static str, f64); 2] = [
             ("rotational_mass_kg", self.rotational_mass_kg),
             ("rolling_coefficient", self.rolling_coefficient),
-            ("motor.regen_power_w", self.motor.regen_power_w),
         ];
         for (field, value) in non_negative {
             if !value.is_finite() || value < 0.0 {
@@ -266,6 +268,14 @@ mod tests {
         let e = Vehicle::from_yaml(&nan, "x").unwrap_err();
         assert!(
             e.to_string().contains("drag_area_m2") && e.to_string().contains("NaN"),
+            "{e}"
+        );
+        // Zero regenerative power is not "no limit": it would forbid braking.
+        let no_regen = base.replace("regen_power_w: 50000", "regen_power_w: 0");
+        assert_ne!(no_regen, base);
+        let e = Vehicle::from_yaml(&no_regen, "x").unwrap_err();
+        assert!(
+            e.to_string().contains("motor.regen_power_w") && e.to_string().contains("> 0"),
             "{e}"
         );
     }

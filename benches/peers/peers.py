@@ -91,7 +91,7 @@ class Nlp:
         ubg = [np.zeros(1), np.full(n, hi)]
         # Motor envelope.
         g += [torque, torque * omega]
-        lbg += [np.full(n, -env["regen_torque_nm"]), np.full(n, -env["regen_power_w"] if env["regen_power_w"] > 0 else -np.inf)]
+        lbg += [np.full(n, -env["regen_torque_nm"]), np.full(n, -env["regen_power_w"])]
         ubg += [np.full(n, env["peak_torque_nm"]), np.full(n, env["peak_power_w"])]
 
         if self.is_map:
@@ -304,8 +304,7 @@ def violation(prob: dict, speeds) -> float:
         max(0.0, np.max(torque / env["peak_torque_nm"] - 1), np.max(torque * omega / env["peak_power_w"] - 1),
             np.max(-torque / env["regen_torque_nm"] - 1)),
     ]
-    if env["regen_power_w"] > 0:
-        parts.append(max(0.0, np.max(-torque * omega / env["regen_power_w"] - 1)))
+    parts.append(max(0.0, np.max(-torque * omega / env["regen_power_w"] - 1)))
     return float(max(parts))
 
 

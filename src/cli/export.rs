@@ -38,7 +38,7 @@ const FORMAT: &str = "speed-advisor/problem/v1";
 const PROBLEM_TEXT: &str = "minimize E_bat = sum_n dE_bat[n] over v_1..v_{N-1} (v_0 = v0_mps, v_N = 0), \
 subject to sum_n (v_n + v_{n+1})/2*dt = distance_m, 0 <= v_n <= v_max_mps, \
 -d_max <= (v_{n+1} - v_n)/dt <= a_max, and the motor envelope for every step n = 0..N-1: \
-T_n <= T_peak, T_n*omega_n <= P_peak, T_n >= -T_reg, T_n*omega_n >= -P_reg (P_reg = 0 means no power limit). \
+T_n <= T_peak, T_n*omega_n <= P_peak, T_n >= -T_reg, T_n*omega_n >= -P_reg (every limit > 0). \
 This is the paper's eq. 12 with the distance written as a trapezoid (equal to sum v_n/N = v_avg when both ends are at rest).";
 
 const QUADRATURE_TEXT: &str = "Step n goes from node n to node n+1 (n = 0..N-1). vbar_n = (v_n + v_{n+1})/2, \
