@@ -73,9 +73,16 @@ impl Default for Planner {
     }
 }
 
-/// A feasible seed when the DP cannot provide one: the fastest profile blended with the
-/// slowest so that it covers the distance.
+/// A feasible seed when the DP cannot provide one: the request's accelerate–cruise–brake
+/// profile ([`Problem::accelerate_cruise_brake`], within every limit by construction),
+/// or, should that not check out, the fastest profile blended with the slowest so that it
+/// covers the distance. (The blend alone is not enough: the motor envelope is not convex,
+/// and on steep descents the blend of two profiles within it asked up to 9 % more
+/// regenerative power than the motor gives.)
 pub fn feasible_seed(problem: &Problem) -> SpeedProfile {
+    if let Some(p) = problem.accelerate_cruise_brake() {
+        return p;
+    }
     let (fast, _) = problem.fastest_profile(problem.n_steps, problem.dt_s);
     let slow = problem.slowest_profile(problem.n_steps, problem.dt_s);
     let (df, ds) = (fast.distance_m(), slow.distance_m());

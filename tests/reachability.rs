@@ -291,3 +291,42 @@ proptest! {
         }
     }
 }
+
+/// On a steep descent the regenerative limits bind while braking: the planner's fallback
+/// seed must respect them too. (A blend of the fastest and slowest profiles did not: for
+/// vehicle 2, 200 m at 11 m/s from 19.5 m/s on a 15 % descent it asked 9.3 % more
+/// regenerative power than the motor gives.)
+#[test]
+fn feasible_seed_respects_the_regenerative_limits_on_descents() {
+    let mut planned = 0;
+    for name in ["type1", "type2"] {
+        let (car, pt) = car(name);
+        for x in [100.0, 200.0, 400.0, 800.0, 1600.0] {
+            for avg in [3.0, 5.0, 8.0, 11.0, 14.0, 17.0] {
+                for v0 in [0.0, 10.0, 19.5] {
+                    for grade in [-0.04, -0.08, -0.15] {
+                        let req = Request {
+                            grade_rad: grade,
+                            ..request(x, avg, v0, 20.0)
+                        };
+                        // Some of these are too fast or too short: not this test's subject.
+                        let Ok(p) = Problem::new(car.clone(), pt.clone(), req) else {
+                            continue;
+                        };
+                        planned += 1;
+                        let r = p.constraint_violation(&feasible_seed(&p));
+                        assert!(
+                            r.is_feasible(1e-6),
+                            "{name}: {x} m at {avg} m/s from {v0} m/s, grade {grade}: {r:?}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+    // The grid must exercise the seed, not skip it.
+    assert!(
+        planned > 300,
+        "only {planned} of 540 requests were problems"
+    );
+}
