@@ -592,7 +592,7 @@ impl Problem {
     /// The accelerate–cruise–brake profile of the request: from `v_0`, accelerate (or
     /// brake) as hard as the limits allow to a cruise speed `c`, hold it, and brake as
     /// hard as the limits allow to rest at the stop, with `c` chosen so that it covers
-    /// `X`. It is [`two_pass`](Problem::fastest_profile)'s result for the constant guess
+    /// `X`. It is the fastest profile's two-pass result for the constant guess
     /// `c`, so every step is within every limit by construction; its distance grows
     /// continuously with `c` from the slowest profile's (`c = 0`) to the fastest's
     /// (`c = v_max`), so for a request that passed the check `c` is found by bisection

@@ -76,7 +76,7 @@ fn parse_message(body: &[u8]) -> Option<(u16, u64, &[u8])> {
 }
 
 /// Reads an MCAP file from memory with the mcap crate's sans-io reader and a bounded
-/// record length ([`record_limit`]). Fails only when not even the start is readable;
+/// record length (256 × the file's size, at least 1 MiB and at most 128 MiB). Fails only when not even the start is readable;
 /// damage later ends the read with a warning, keeping every message before it.
 pub fn read_mcap(bytes: &[u8]) -> Result<Bag, String> {
     use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
