@@ -38,10 +38,10 @@ fn planner_matches_oracle_350m() {
     compare(350.0, 7.0, 50);
 }
 
-// Not met yet (vehicle 1, map type 5: the planner is 0.9 % above the polished fine DP);
-// run with `cargo test --release -- --ignored`.
+// Not met yet (map type 5: the planner is 0.5 % above the polished fine DP on vehicle 1,
+// 2.0 % on vehicle 2); run with `cargo test --release -- --ignored`.
 #[test]
-#[ignore = "target not met at 2100 m: vehicle 1 / map type 5 is 0.9 % above the polished fine DP"]
+#[ignore = "target not met at 2100 m: on map type 5 the planner is 0.5 % (vehicle 1) and 2.0 % (vehicle 2) above the polished fine DP"]
 fn planner_matches_oracle_2100m() {
     compare(2100.0, 7.0, 300);
 }

@@ -12,13 +12,10 @@ fn warm_replan_needs_far_fewer_iterations() {
     warm_replans(false);
 }
 
-// Not met since the planner polishes the coarse DP path as a third cold-start candidate:
-// on vehicle 1 / map type 5 at 350 m its (better) cold plan is one the 0.1 s-shifted warm
-// re-plan follows only to 1.0 % above the rest of the plan (the benchmark in
-// `benches/peers/` shows the same case 0.6 % above IPOPT warm). Run with
-// `cargo test --release -- --ignored`.
+// (Ignored from the third cold-start candidate until the adaptive convexification of the
+// SQP: on vehicle 1 / map type 5 at 350 m the 0.1 s-shifted warm re-plan had ended 1.0 %
+// above the rest of the cold plan.)
 #[test]
-#[ignore = "target not met: vehicle 1 / map type 5, 350 m, the warm re-plan is 1.0 % above the rest of the cold plan"]
 fn warm_replan_is_as_good_as_the_rest_of_the_plan() {
     warm_replans(true);
 }
