@@ -104,6 +104,11 @@ fn get_bool(a: &RosArgs, name: &str, default: bool) -> Result<bool, ParamsError>
 /// at 50 ms it publishes its best valid iterate, and the next re-plan continues.
 pub const DEFAULT_WARM_TIME_BUDGET_MS: f64 = 50.0;
 
+/// A time budget from a parameter in ms: none unless it is > 0 (NaN included).
+fn budget(ms: f64) -> Option<Duration> {
+    (ms > 0.0).then(|| Duration::from_secs_f64(ms.min(1e9) / 1e3))
+}
+
 impl NodeSettings {
     /// The settings from parsed parameters and `--ros-args`; unknown names and values of
     /// the wrong type are errors naming the parameter.
@@ -128,10 +133,8 @@ impl NodeSettings {
             penalty: TransientPenalty::with_fraction(get_f64(a, "penalty", 0.0)?),
             default_speed_limit_mps: get_f64(a, "default_speed_limit_mps", 20.0)?,
             warm_max_iterations: get_f64(a, "warm_max_iterations", 20.0)?.clamp(1.0, 1e6) as usize,
-            time_budget: (budget_ms > 0.0)
-                .then(|| Duration::from_secs_f64(budget_ms.min(1e9) / 1e3)),
-            warm_time_budget: (warm_budget_ms > 0.0)
-                .then(|| Duration::from_secs_f64(warm_budget_ms.min(1e9) / 1e3)),
+            time_budget: budget(budget_ms),
+            warm_time_budget: budget(warm_budget_ms),
             dead_band_mps: get_f64(a, "dead_band_mps", 0.3)?,
             ..AdvisorConfig::default()
         };
