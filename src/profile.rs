@@ -67,6 +67,26 @@ impl SpeedProfile {
         self.speeds_mps[k] * (1.0 - f) + self.speeds_mps[k + 1] * f
     }
 
+    /// Distance covered by time `t` (clamped to the ends): the integral of the linearly
+    /// interpolated speed, so that at the nodes it equals the trapezoidal
+    /// [`SpeedProfile::cumulative_distance_m`], m.
+    pub fn distance_at(&self, t_s: f64) -> f64 {
+        let n = self.steps();
+        if n == 0 || t_s.is_nan() || t_s <= 0.0 {
+            return 0.0;
+        }
+        let u = (t_s / self.dt_s).min(n as f64);
+        let k = (u.floor() as usize).min(n - 1);
+        let f = u - k as f64;
+        let full: f64 = self.speeds_mps[..=k]
+            .windows(2)
+            .map(|w| 0.5 * (w[0] + w[1]) * self.dt_s)
+            .sum();
+        let (a, b) = (self.speeds_mps[k], self.speeds_mps[k + 1]);
+        // ∫₀^{f·Δt} (a + (b − a)·s/Δt) ds
+        full + (a * f + 0.5 * (b - a) * f * f) * self.dt_s
+    }
+
     /// Resamples to `n_steps` steps over the same duration by linear interpolation.
     pub fn resample(&self, n_steps: usize) -> SpeedProfile {
         let dt = self.duration_s() / n_steps as f64;
@@ -91,5 +111,19 @@ mod tests {
         assert!((r.dt_s - 0.5).abs() < 1e-12);
         assert!((r.speed_at(0.5) - 1.0).abs() < 1e-12);
         assert!((r.distance_m() - 4.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn distance_at_integrates_the_interpolated_speed() {
+        let p = SpeedProfile::new(1.0, vec![0.0, 2.0, 2.0, 0.0]);
+        for (k, c) in p.cumulative_distance_m().iter().enumerate() {
+            assert!((p.distance_at(k as f64) - c).abs() < 1e-12, "node {k}");
+        }
+        // Half of the first step: ∫₀^0.5 2s ds = 0.25.
+        assert!((p.distance_at(0.5) - 0.25).abs() < 1e-12);
+        assert!((p.distance_at(2.5) - (3.0 + 0.75)).abs() < 1e-12);
+        assert_eq!(p.distance_at(-1.0), 0.0);
+        assert!((p.distance_at(10.0) - 4.0).abs() < 1e-12);
+        assert!(p.distance_at(f64::NAN) == 0.0);
     }
 }

@@ -91,6 +91,8 @@ pub struct SegmentReport {
     pub typical_j: f64,
     /// Advice with a plan.
     pub plans: u64,
+    /// Of those, plans held without a solve (the vehicle was on the last solved plan).
+    pub held: u64,
     /// Fallback advice (`FALLBACK_*`).
     pub fallbacks: u64,
     /// How the segment ended (`ARRIVED`, `STOP_PASSED`, … or the last status).
@@ -329,6 +331,7 @@ impl Replayer {
                 first_plan_j: f64::NAN,
                 typical_j: a.typical_energy_j,
                 plans: 0,
+                held: 0,
                 fallbacks: 0,
                 outcome: a.status,
             });
@@ -341,6 +344,7 @@ impl Replayer {
         s.outcome = a.status;
         if a.status.has_plan() {
             s.plans += 1;
+            s.held += u64::from(a.held);
             if s.first_plan_j.is_nan() {
                 s.first_plan_j = a.used_energy_j + a.predicted_energy_j;
             }

@@ -54,6 +54,9 @@ pub const KNOWN_PARAMETERS: &[&str] = &[
     "time_budget_ms",
     "warm_time_budget_ms",
     "dead_band_mps",
+    "hold_speed_tol_mps",
+    "hold_distance_tol_m",
+    "max_hold_s",
     "topics.stop_target",
     "topics.vehicle_state",
     "topics.speed_profile",
@@ -126,6 +129,7 @@ impl NodeSettings {
         let dt_s = get_f64(a, "dt_s", 0.5)?;
         let budget_ms = get_f64(a, "time_budget_ms", 0.0)?;
         let warm_budget_ms = get_f64(a, "warm_time_budget_ms", DEFAULT_WARM_TIME_BUDGET_MS)?;
+        let d = AdvisorConfig::default();
         let advisor = AdvisorConfig {
             dt_s,
             replan_period_s: get_f64(a, "replan_period_s", dt_s)?,
@@ -136,7 +140,10 @@ impl NodeSettings {
             time_budget: budget(budget_ms),
             warm_time_budget: budget(warm_budget_ms),
             dead_band_mps: get_f64(a, "dead_band_mps", 0.3)?,
-            ..AdvisorConfig::default()
+            hold_speed_tol_mps: get_f64(a, "hold_speed_tol_mps", d.hold_speed_tol_mps)?,
+            hold_distance_tol_m: get_f64(a, "hold_distance_tol_m", d.hold_distance_tol_m)?,
+            max_hold_s: get_f64(a, "max_hold_s", d.max_hold_s)?,
+            ..d
         };
         let state_type = get_str(a, "vehicle_state_type", "speed_advisor_msgs/VehicleState")?;
         let odometry_input = match state_type.as_str() {

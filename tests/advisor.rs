@@ -514,3 +514,81 @@ fn the_ftp75_long_leg_re_plans_within_the_envelope_after_the_drivers_lag() {
         );
     }
 }
+
+#[test]
+fn re_plans_hold_the_solved_plan_while_the_vehicle_is_on_it() {
+    let car = Vehicle::load("type1").unwrap();
+    let run = |config: AdvisorConfig| {
+        let pt = Powertrain::load("type2", &car.motor).unwrap();
+        let mut adv = Advisor::new(car.clone(), pt, config).unwrap();
+        drive(&mut adv, 350.0, 7.0, 0.0)
+    };
+    let (arrival, held_run) = run(AdvisorConfig::default());
+    assert!((arrival.expect("arrives") - 50.0).abs() <= 1.0);
+    let plans: Vec<&Advice> = held_run.iter().filter(|a| a.status.has_plan()).collect();
+    let held: Vec<&&Advice> = plans.iter().filter(|a| a.held).collect();
+    // Following the plan exactly, every re-plan holds except one every `max_hold_s`
+    // (5 s, i.e. every tenth at 0.5 s) and the ends.
+    assert!(
+        held.len() * 10 >= plans.len() * 7,
+        "{} of {} plans held",
+        held.len(),
+        plans.len()
+    );
+    for a in &held {
+        assert_eq!(a.iterations, 0, "{a:?}");
+        assert_eq!(a.status, AdviceStatus::Optimal);
+        assert!(a.detail.starts_with("held"), "{}", a.detail);
+    }
+    // Held or solved, every published plan is within every constraint.
+    for a in &plans {
+        let v = plan_violation(&car, "type2", a, 20.0);
+        assert!(v <= 1e-6, "{} at {} s: violation {v}", a.detail, a.stamp_s);
+    }
+    // The same drive solving at every re-plan uses no less energy, to within 0.5 %.
+    let (_, solved_run) = run(AdvisorConfig {
+        hold_speed_tol_mps: 0.0,
+        ..AdvisorConfig::default()
+    });
+    assert!(solved_run.iter().all(|a| !a.held));
+    let used = |r: &[Advice]| r.last().unwrap().used_energy_j;
+    let (h, s) = (used(&held_run), used(&solved_run));
+    assert!(h <= s * 1.005, "held {h} J, solved {s} J");
+}
+
+#[test]
+fn a_vehicle_off_its_plan_gets_a_solve_not_a_hold() {
+    let mut adv = advisor("type2");
+    let _ = adv.on_vehicle_state(0.0, &state(0.0, 0.0, 0.0), &NoClock);
+    let first = adv
+        .on_stop_target(0.0, &target(0.0, 7, 350.0, 7.0), &NoClock)
+        .unwrap();
+    let prof = speed_advisor::SpeedProfile::new(first.dt_s, first.speeds_mps.clone());
+    // On the plan at 0.5 s: held.
+    let on = adv
+        .on_vehicle_state(
+            0.5,
+            &state(0.5, prof.speed_at(0.5), prof.distance_at(0.5)),
+            &NoClock,
+        )
+        .unwrap();
+    assert!(on.held && on.iterations == 0, "{on:?}");
+    // 0.5 m/s slower than the plan at 1 s: solved again.
+    let off = adv
+        .on_vehicle_state(
+            1.0,
+            &state(1.0, prof.speed_at(1.0) - 0.5, prof.distance_at(1.0)),
+            &NoClock,
+        )
+        .unwrap();
+    assert!(!off.held && off.iterations >= 1, "{off:?}");
+    assert_eq!(off.status, AdviceStatus::Optimal, "{}", off.detail);
+    // 3 m behind the new plan at 1.5 s (beyond the 2 m tolerance), at its speed: solved.
+    let odo_1 = prof.distance_at(1.0);
+    let replanned = speed_advisor::SpeedProfile::new(off.dt_s, off.speeds_mps.clone());
+    let odo = odo_1 + replanned.distance_at(0.5) - 3.0;
+    let behind = adv
+        .on_vehicle_state(1.5, &state(1.5, replanned.speed_at(0.5), odo), &NoClock)
+        .unwrap();
+    assert!(!behind.held, "{behind:?}");
+}

@@ -98,6 +98,7 @@ pub struct SegmentJson {
     first_plan_kws: f64,
     typical_kws: f64,
     plans: u64,
+    held: u64,
     fallbacks: u64,
     outcome: &'static str,
 }
@@ -128,6 +129,7 @@ impl From<&SegmentReport> for SegmentJson {
             first_plan_kws: s.first_plan_j / 1e3,
             typical_kws: s.typical_j / 1e3,
             plans: s.plans,
+            held: s.held,
             fallbacks: s.fallbacks,
             outcome: s.outcome.as_str(),
         }
@@ -141,6 +143,8 @@ pub struct RunSummary {
     output_messages: u64,
     advice: u64,
     plans: u64,
+    /// Plans held without a solve.
+    held: u64,
     fallbacks: u64,
     status_counts: std::collections::BTreeMap<String, u64>,
     solve_time: Percentiles,
@@ -344,6 +348,7 @@ impl Recorder {
             output_messages: self.outputs,
             advice: counts.values().sum(),
             plans: segs.iter().map(|s| s.plans).sum(),
+            held: segs.iter().map(|s| s.held).sum(),
             fallbacks: get("FALLBACK_PREVIOUS") + get("FALLBACK_DEFAULT"),
             status_counts: counts.iter().map(|(k, v)| (k.to_string(), *v)).collect(),
             solve_time: percentiles(&self.solve_times),
@@ -417,11 +422,12 @@ pub fn render(s: &RunSummary, title: &str) -> String {
     );
     let _ = writeln!(
         o,
-        "{} input messages, {} output messages, {} segments, {} plans, {} fallbacks",
+        "{} input messages, {} output messages, {} segments, {} plans ({} held without a solve), {} fallbacks",
         s.input_messages,
         s.output_messages,
         s.segments.len(),
         s.plans,
+        s.held,
         s.fallbacks
     );
     let counts: Vec<String> = s
