@@ -54,7 +54,9 @@
 //! # No jitter
 //! The advised speed shown to the driver has a dead band: it changes only when the plan's
 //! speed one second ahead moves by more than `dead_band_mps` (default 0.3 m/s ≈ 1 km/h)
-//! from the speed currently shown. Small input noise therefore leaves it unchanged.
+//! from the speed currently shown. Small input noise therefore leaves it unchanged. Below
+//! 0.1 m/s it shows 0: at the end of a leg a plan that arrives early creeps the last
+//! metres at a few cm/s, which moved the shown speed by steps of 0.03 m/s.
 
 use crate::cycle::DriveCycle;
 use crate::energy::TransientPenalty;
@@ -353,6 +355,9 @@ fn braking_profile(v0: f64, decel: f64, dt: f64) -> SpeedProfile {
     }
     SpeedProfile::new(dt, speeds)
 }
+
+/// A plan's speed below which the advised speed shows 0, m/s.
+const CREEP_MPS: f64 = 0.1;
 
 /// Largest constraint violation of a plan the advisor publishes (m/s, m, m/s² or a
 /// fraction of an envelope limit).
@@ -1190,9 +1195,11 @@ impl Advisor {
             .segment
             .as_ref()
             .map_or((0.0, 0.0), |s| (s.used_energy_j, s.typical_energy_j));
-        // Dead-banded advised speed: the plan's speed one second ahead.
+        // Dead-banded advised speed: the plan's speed one second ahead; a creep below
+        // `CREEP_MPS` (a plan that arrives early and idles the last seconds away) is 0.
         let ahead = chosen.profile.speed_at(1.0_f64.min(problem.duration_s()));
-        if (ahead - self.shown_speed_mps).abs() > self.config.dead_band_mps || ahead < 0.05 {
+        let ahead = if ahead < CREEP_MPS { 0.0 } else { ahead };
+        if (ahead - self.shown_speed_mps).abs() > self.config.dead_band_mps || ahead == 0.0 {
             self.shown_speed_mps = ahead;
         }
         let cum = chosen.profile.cumulative_distance_m();
