@@ -72,6 +72,9 @@ enum Event {
         accel: f64,
         odo_step: f64,
     },
+    /// A vehicle state on the last published plan (speed and distance as it predicts
+    /// for the new stamp), off it by these amounts: exercises the advisor's holds.
+    Follow { dt: f64, dv: f64, dx: f64 },
     /// A clock tick, with the node's `now` off the message stamps by this much.
     Tick { dt: f64 },
 }
@@ -105,9 +108,16 @@ fn event() -> impl Strategy<Value = Event> {
             accel,
             odo_step,
         });
+    let follow = (
+        time_step(),
+        prop_oneof![2 => Just(0.0), 1 => -0.3..0.3],
+        prop_oneof![2 => Just(0.0), 1 => -3.0..3.0],
+    )
+        .prop_map(|(dt, dv, dx)| Event::Follow { dt, dv, dx });
     prop_oneof![
         3 => stop,
         6 => state,
+        3 => follow,
         1 => time_step().prop_map(|dt| Event::Tick { dt }),
     ]
 }
@@ -224,12 +234,38 @@ fn time_verdict(now: f64, stamp: f64, last: &mut f64) -> Option<(AdviceStatus, &
     back.then_some((AdviceStatus::TimeWentBackwards, "backwards"))
 }
 
-fn run(events: &[Event]) -> Result<(), TestCaseError> {
+/// Runs one sequence and checks every advice; returns how many plans were held.
+fn run(events: &[Event]) -> Result<usize, TestCaseError> {
     let (mut adv, car, pt) = advisor();
     let (mut t, mut odo) = (100.0f64, 0.0f64);
     let mut last_stamp = f64::NEG_INFINITY;
     let mut limit = DEFAULT_LIMIT;
+    // The last advice with a plan, and the odometer when it came.
+    let mut last_plan: Option<(Advice, f64)> = None;
+    let mut held = 0usize;
     for (k, ev) in events.iter().enumerate() {
+        // A follower's state is an ordinary state (without a plan, one at rest).
+        let follow;
+        let ev = match *ev {
+            Event::Follow { dt, dv, dx } => {
+                let (speed, odo_step) = match &last_plan {
+                    Some((a, odo_at)) if t.is_finite() => {
+                        let p = SpeedProfile::new(a.dt_s, a.speeds_mps.clone());
+                        let tau = t + dt - a.stamp_s;
+                        (p.speed_at(tau) + dv, odo_at + p.distance_at(tau) + dx - odo)
+                    }
+                    _ => (0.0, 0.0),
+                };
+                follow = Event::State {
+                    dt,
+                    speed,
+                    accel: 0.0,
+                    odo_step,
+                };
+                &follow
+            }
+            _ => ev,
+        };
         let step = |t: &mut f64, dt: f64| -> f64 {
             let s = *t + dt;
             if s.is_finite() {
@@ -331,6 +367,7 @@ fn run(events: &[Event]) -> Result<(), TestCaseError> {
                 let now = t + dt;
                 (adv.on_tick(now), None)
             }
+            Event::Follow { .. } => unreachable!("mapped to a state above"),
         };
         let ctx = || format!("event {k} {ev:?}");
         match (&out, expected) {
@@ -368,9 +405,12 @@ fn run(events: &[Event]) -> Result<(), TestCaseError> {
                 if let Err(e) = check_plan(a, &car, &pt, limit) {
                     prop_assert!(false, "{}: {} plan: {e}; {a:?}", ctx(), a.status.as_str());
                 }
+                held += usize::from(a.held);
+                last_plan = Some((a.clone(), odo));
             }
         }
     }
+
     // Recovery: a clean segment after whatever came before.
     let t0 = t.max(last_stamp).max(0.0) + 10.0;
     let odo0 = if odo.is_finite() { odo } else { 0.0 };
@@ -425,7 +465,7 @@ fn run(events: &[Event]) -> Result<(), TestCaseError> {
             prop_assert!(false, "recovery plan: {e}");
         }
     }
-    Ok(())
+    Ok(held)
 }
 
 fn cases() -> u32 {
@@ -446,6 +486,34 @@ proptest! {
     fn adversarial_event_sequences(events in prop::collection::vec(event(), 1..16)) {
         run(&events)?;
     }
+}
+
+/// The follower events do reach the advisor's holds: a stop, then states on its plan
+/// (some of them off it by more than the tolerances).
+#[test]
+fn follower_states_exercise_the_holds() {
+    let mut events = vec![
+        Event::State {
+            dt: 0.1,
+            speed: 0.0,
+            accel: 0.0,
+            odo_step: 0.0,
+        },
+        Event::Stop {
+            dt: 0.1,
+            id: 1,
+            distance: 38.0,
+            avg: 3.0,
+            arrival_in: 0.0,
+            limit: DEFAULT_LIMIT,
+        },
+    ];
+    for k in 0..12 {
+        let (dv, dx) = if k % 4 == 3 { (0.25, 0.0) } else { (0.0, 0.0) };
+        events.push(Event::Follow { dt: 1.0, dv, dx });
+    }
+    let held = run(&events).unwrap();
+    assert!(held >= 5, "{held} plans held");
 }
 
 /// Regression cases found by the property test, kept as plain tests.
