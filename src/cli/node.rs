@@ -298,6 +298,7 @@ async fn serve(
     let mut last: Option<Advice> = None;
     let (mut last_stop_at, mut last_state_at) = (f64::NAN, f64::NAN);
     let mut plans = 0u64;
+    let mut held_plans = 0u64;
     let ctrl_c = tokio::signal::ctrl_c();
     tokio::pin!(ctrl_c);
     loop {
@@ -379,6 +380,7 @@ async fn serve(
                             kv("status", st.as_str().into()),
                             kv("detail", last.as_ref().map_or(String::new(), |a| a.detail.clone())),
                             kv("plans", plans.to_string()),
+                            kv("held_plans", held_plans.to_string()),
                             kv("solve_time_p50_ms", format!("{:.3}", 1e3 * super::percentile(&sorted, 0.5))),
                             kv("solve_time_p99_ms", format!("{:.3}", 1e3 * super::percentile(&sorted, 0.99))),
                             kv("solve_time_max_ms", format!("{:.3}", 1e3 * sorted.last().copied().unwrap_or(0.0))),
@@ -405,6 +407,7 @@ async fn serve(
         }
         if a.status.has_plan() {
             plans += 1;
+            held_plans += u64::from(a.held);
             solve_times.push(a.solve_time.as_secs_f64());
             if solve_times.len() > 1000 {
                 solve_times.drain(..500);

@@ -197,6 +197,11 @@ def test_drive_arrives_on_time_and_matches_solve(node):
     plans = [p for p in peer.profiles if p.stop_id == 1 and len(p.speeds_mps) > 0]
     assert 0.8 * expected <= len(plans) <= 1.2 * expected + 2, (len(plans), expected)
     assert set(statuses) <= {"OPTIMAL", "CONVERGING", "ARRIVED"}, statuses
+    # The vehicle follows the plan exactly: most re-plans hold it (event-triggered
+    # re-planning), with no SQP iteration, and say so.
+    held = [p for p in plans if p.detail.startswith("held:")]
+    assert len(held) >= len(plans) // 2, (len(held), len(plans))
+    assert all(p.iterations == 0 and p.status == "OPTIMAL" for p in held)
     assert peer.energies and peer.speeds
     e = peer.energies[-1]
     assert e.stop_id == 1 and math.isfinite(e.saving_pct)
@@ -213,7 +218,7 @@ def test_diagnostics(node):
     assert peer.diags, "no /diagnostics"
     keys = {kv.key for kv in peer.diags[-1].status[0].values}
     assert {"status", "solve_time_p50_ms", "solve_time_p99_ms", "vehicle_state_age_s", "stop_target_age_s",
-            "superseded_states", "dropped_stop_targets"} <= keys
+            "superseded_states", "dropped_stop_targets", "held_plans", "plans"} <= keys
 
 
 def expect_status(peer, t, status, timeout=3.0):
