@@ -1,13 +1,14 @@
 //! Cold and warm solves at N = 100 and N = 300 on every map (vehicle type 1, 350 m at
 //! 7 m/s). Cold: the full planner (DP seeds + SQP). Warm: re-planning after a 0.1 s
 //! shift from the previous plan. Warm-aligned: re-planning one step later on the same
-//! grid, as the advisor does.
+//! grid, as the advisor does. Held: the advisor's hold of the plan one step later
+//! (`planner::held`), on the plan and 0.5 m ahead of it.
 //!
 //! Run: `cargo bench --bench solve` (criterion; medians in target/criterion).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use speed_advisor::map::Powertrain;
-use speed_advisor::planner::Planner;
+use speed_advisor::planner::{held, Planner};
 use speed_advisor::problem::{Grid, Problem, Request};
 use speed_advisor::sqp::NoClock;
 use speed_advisor::Vehicle;
@@ -83,6 +84,20 @@ fn bench(c: &mut Criterion) {
                     )
                 })
             });
+            // The advisor's hold of the same plan one step later, on it and 0.5 m ahead
+            // of it: no SQP, the tail moved onto the distance and checked.
+            for (name, ahead) in [("held", 0.0), ("held-0.5m", 0.5)] {
+                let mut req = p3.request.clone();
+                req.distance_m -= ahead;
+                let p4 = Problem::new(p.vehicle.clone(), p.powertrain.clone(), req).unwrap();
+                assert!(
+                    held(&p4, &prev.profile, dt, 1e-6).is_some(),
+                    "{map}: {name}"
+                );
+                group.bench_with_input(BenchmarkId::new(name, map), &p4, |b, p4| {
+                    b.iter(|| black_box(held(p4, &prev.profile, dt, 1e-6)))
+                });
+            }
         }
         group.finish();
     }

@@ -25,7 +25,7 @@
 //! **Event-triggered re-planning.** A due re-plan keeps the last solved plan while the
 //! vehicle is on it (speed and distance to go within `hold_speed_tol_mps` and
 //! `hold_distance_tol_m` of the plan's prediction for now, at most `max_hold_s` after
-//! the solve): its tail, projected onto the new request and validated like any plan, is
+//! the solve): its tail, moved onto the new request and validated like any plan, is
 //! published again without running the SQP (`Advice::held`). See
 //! `Advisor::held_plan` for why this loses nothing and the measured effect.
 //!
@@ -123,13 +123,13 @@ pub struct AdvisorConfig {
     /// Dead band of the advised speed, m/s.
     pub dead_band_mps: f64,
     /// Event-triggered re-planning: a due re-plan keeps the last solved plan (its tail,
-    /// projected onto the new request; no SQP) while the vehicle's speed is within this
+    /// moved onto the new request; no SQP) while the vehicle's speed is within this
     /// of the plan's speed now, m/s. 0: solve at every re-plan.
     ///
     /// Default 0.2 m/s (below the advised speed's dead band), with 2 m and 5 s. Measured
-    /// on the FTP-75 closed loop (vehicle type 1, map type 2, driver seeds 1–4): 79 % of
-    /// the re-plans held, simulation wall time 33.6 → 19.4 s (median), driven energy
-    /// 17 060 → 17 052 kWs (mean; the seeds alone spread it by ±80 kWs).
+    /// on the FTP-75 closed loop (vehicle type 1, map type 2, driver seeds 1–4): 80–81 %
+    /// of the re-plans held, simulation wall time 33.6 → 15.8 s (median), driven energy
+    /// 17 060 → 17 028 kWs (mean; the seeds alone spread it by ±80 kWs).
     pub hold_speed_tol_mps: f64,
     /// … and its distance to go within this of the plan's, m.
     pub hold_distance_tol_m: f64,
@@ -858,9 +858,9 @@ impl Advisor {
     /// starts where the plan says the vehicle is now. So while the measured speed and
     /// distance to go are within `hold_speed_tol_mps` and `hold_distance_tol_m` of the
     /// plan's (and the plan was `OPTIMAL`, for the same speed limit and arrival time, at
-    /// most `max_hold_s` ago), its tail, projected onto the new request's linear
-    /// constraints (one small QP instead of the SQP) and checked against every
-    /// constraint, is published again. The deviation is always measured against the
+    /// most `max_hold_s` ago), its tail, moved onto the new request
+    /// ([`crate::planner::held`]: O(N), or one small QP, instead of the SQP) and checked
+    /// against every constraint, is published again. The deviation is always measured against the
     /// solved plan, not the held one, so it cannot accumulate.
     fn held_plan(
         &self,
@@ -893,14 +893,7 @@ impl Advisor {
             return None;
         }
         let t0 = clock.elapsed();
-        let guess = crate::planner::shifted_guess(problem, p, tau);
-        let profile = crate::sqp::project(problem, &guess)?;
-        if !problem
-            .constraint_violation(&profile)
-            .is_feasible(VALID_TOL)
-        {
-            return None;
-        }
+        let profile = crate::planner::held(problem, p, tau, VALID_TOL)?;
         let energy = problem.energy_model().evaluate(&profile);
         Some(Published {
             status: AdviceStatus::Optimal,

@@ -112,6 +112,30 @@ pub fn shifted_guess(problem: &Problem, previous: &SpeedProfile, shift_s: f64) -
     SpeedProfile::new(problem.dt_s, speeds)
 }
 
+/// A held plan: `previous` from `shift_s` seconds on ([`shifted_guess`]), made to
+/// satisfy every constraint of `problem` to `tol` without running the SQP — moved onto
+/// the distance by [`Problem::shifted_onto_distance`] (O(N)), or if that does not check
+/// out by the least-squares projection onto the linear constraints (one QP). `None`
+/// when neither is within every constraint (the motor envelope included): the caller
+/// then re-plans.
+///
+/// By Bellman's principle the tail of an optimal plan is optimal for the problem that
+/// starts where the plan says the vehicle is now; the advisor holds only when the
+/// vehicle is that close to it.
+pub fn held(
+    problem: &Problem,
+    previous: &SpeedProfile,
+    shift_s: f64,
+    tol: f64,
+) -> Option<SpeedProfile> {
+    let guess = shifted_guess(problem, previous, shift_s);
+    let ok = |p: &SpeedProfile| problem.constraint_violation(p).is_feasible(tol);
+    if let Some(p) = problem.shifted_onto_distance(&guess).filter(|p| ok(p)) {
+        return Some(p);
+    }
+    sqp::project(problem, &guess).filter(|p| ok(p))
+}
+
 impl Planner {
     /// A planner with the given SQP settings.
     pub fn new(settings: SqpSettings) -> Self {

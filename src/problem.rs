@@ -232,6 +232,10 @@ impl Request {
     }
 }
 
+/// Room a node needs to be moved by [`Problem::shifted_onto_distance`]: the largest
+/// common speed change, m/s (and, per Δt, the acceleration room of its steps).
+pub const SHIFT_ROOM_MPS: f64 = 0.05;
+
 /// A validated, feasible problem.
 #[derive(Debug, Clone)]
 pub struct Problem {
@@ -766,6 +770,54 @@ impl Problem {
         self.binding_envelope(stop, -1e-9 * x)
     }
 
+    /// A profile on this problem's grid moved onto its distance without a QP: the nodes
+    /// away from every limit (interior, more than [`SHIFT_ROOM_MPS`] inside the speed
+    /// bounds, both adjacent steps at least [`SHIFT_ROOM_MPS`]`/Δt` inside the
+    /// acceleration bounds and at least 5 % inside the motor envelope) all move by one
+    /// common `δv` such that the trapezoidal distance is exactly `X`. Steps between two
+    /// moved nodes keep their acceleration; steps with one moved node change it by
+    /// `δv/Δt`, within their room when `|δv| ≤ SHIFT_ROOM_MPS`. `None` when no node
+    /// has room or `δv` would exceed it; the caller still checks every constraint (the
+    /// envelope of the moved steps is not re-checked here).
+    ///
+    /// This is how a held plan ([`crate::planner::held`]) absorbs the few centimetres by
+    /// which the vehicle is off it, in O(N) instead of a projection QP.
+    pub fn shifted_onto_distance(&self, guess: &SpeedProfile) -> Option<SpeedProfile> {
+        let (n, dt) = (self.n_steps, self.dt_s);
+        let v = &guess.speeds_mps;
+        if v.len() != n + 1 || (guess.dt_s - dt).abs() > 1e-9 * dt {
+            return None;
+        }
+        let (lo, hi) = self.step_bounds();
+        let room = SHIFT_ROOM_MPS;
+        let roomy_step = |k: usize| {
+            let dv = v[k + 1] - v[k];
+            dv <= hi - room
+                && dv >= lo + room
+                && self
+                    .step_envelope(v[k], v[k + 1], dt)
+                    .iter()
+                    .all(|&c| c <= -0.05)
+        };
+        let steps: Vec<bool> = (0..n).map(roomy_step).collect();
+        let free: Vec<usize> = (1..n)
+            .filter(|&k| v[k] > room && v[k] < self.v_max_mps - room && steps[k - 1] && steps[k])
+            .collect();
+        if free.is_empty() {
+            return None;
+        }
+        let short = self.distance_m() - guess.distance_m();
+        let dv = short / (free.len() as f64 * dt);
+        if !dv.is_finite() || dv.abs() > room {
+            return None;
+        }
+        let mut speeds = v.clone();
+        for k in free {
+            speeds[k] += dv;
+        }
+        Some(SpeedProfile::new(dt, speeds))
+    }
+
     /// Per-step bounds `(lo, hi)` on `v_{n+1} − v_n` from the acceleration limits.
     pub fn step_bounds(&self) -> (f64, f64) {
         (
@@ -1042,5 +1094,45 @@ mod tests {
         let mut nan = fixed.clone();
         nan.speeds_mps[3] = f64::NAN;
         assert!(p.feasible_near(&nan).is_none());
+    }
+
+    #[test]
+    fn shifted_onto_distance_moves_only_the_nodes_with_room() {
+        let p = problem("type1", Request::stop_to_stop(350.0, 7.0).with_steps(100)).unwrap();
+        let plan = p.accelerate_cruise_brake().unwrap();
+        // 0.4 m short, as if the vehicle were 0.4 m ahead of the plan.
+        let mut short = plan.clone();
+        for v in &mut short.speeds_mps[40..60] {
+            *v -= 0.4 / (20.0 * p.dt_s);
+        }
+        let moved = p
+            .shifted_onto_distance(&short)
+            .expect("the cruise has room");
+        assert!(
+            (moved.distance_m() - 350.0).abs() < 1e-9,
+            "{}",
+            moved.distance_m()
+        );
+        assert!(
+            p.constraint_violation(&moved).is_feasible(1e-9),
+            "{:?}",
+            p.constraint_violation(&moved)
+        );
+        // The accelerating and braking steps (at their limits) are not touched.
+        let (lo, hi) = p.step_bounds();
+        for (k, w) in plan.speeds_mps.windows(2).enumerate() {
+            let dv = w[1] - w[0];
+            if dv >= hi - 1e-9 || dv <= lo + 1e-9 {
+                assert_eq!(moved.speeds_mps[k], short.speeds_mps[k], "node {k}");
+            }
+        }
+        // Off by more than the room allows: no shift (the caller projects instead).
+        let mut far = plan.clone();
+        for v in &mut far.speeds_mps[1..100] {
+            *v *= 0.9;
+        }
+        assert!(p.shifted_onto_distance(&far).is_none());
+        // Wrong grid: none.
+        assert!(p.shifted_onto_distance(&plan.resample(50)).is_none());
     }
 }
