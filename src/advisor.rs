@@ -480,10 +480,20 @@ fn polish_repaired(
 struct Published {
     status: AdviceStatus,
     detail: String,
-    plan: SqpResult,
-    iterations: usize,
-    solve_time: Duration,
-    held: bool,
+    plan: Outcome,
+}
+
+/// Where a published plan came from.
+enum Outcome {
+    /// The SQP's plan (or a fallback in its place, with the SQP's iterations and time):
+    /// the reference of the next warm start and hold.
+    Solved(SqpResult),
+    /// The last solved plan's tail, held without a solve.
+    Held {
+        profile: SpeedProfile,
+        energy_j: f64,
+        solve_time: Duration,
+    },
 }
 
 fn finite_or_zero(x: f64) -> f64 {
@@ -894,18 +904,15 @@ impl Advisor {
         }
         let t0 = clock.elapsed();
         let profile = crate::planner::held(problem, p, tau, VALID_TOL)?;
-        let energy = problem.energy_model().evaluate(&profile);
+        let energy_j = problem.energy_model().evaluate(&profile).total_j;
         Some(Published {
             status: AdviceStatus::Optimal,
             detail: format!("held: {dv:+.3} m/s, {dx:+.2} m off the plan of {tau:.1} s ago"),
-            plan: SqpResult {
+            plan: Outcome::Held {
                 profile,
-                energy,
-                ..plan.clone()
+                energy_j,
+                solve_time: clock.elapsed().saturating_sub(t0),
             },
-            iterations: 0,
-            solve_time: clock.elapsed().saturating_sub(t0),
-            held: true,
         })
     }
 
@@ -1155,7 +1162,6 @@ impl Advisor {
                 ..result.clone()
             }
         });
-        let (iterations, solve_time) = (result.iterations, result.solve_time);
         self.publish(
             now_s,
             &problem,
@@ -1163,10 +1169,7 @@ impl Advisor {
             Published {
                 status,
                 detail,
-                plan: chosen,
-                iterations,
-                solve_time,
-                held: false,
+                plan: Outcome::Solved(chosen),
             },
         )
     }
@@ -1178,11 +1181,22 @@ impl Advisor {
         let Published {
             status,
             detail,
-            plan: chosen,
-            iterations,
-            solve_time,
-            held,
+            plan,
         } = p;
+        let (profile, energy_j, iterations, solve_time, held) = match &plan {
+            Outcome::Solved(r) => (
+                &r.profile,
+                r.energy.total_j,
+                r.iterations,
+                r.solve_time,
+                false,
+            ),
+            Outcome::Held {
+                profile,
+                energy_j,
+                solve_time,
+            } => (profile, *energy_j, 0, *solve_time, true),
+        };
         let stop_id = self.segment.as_ref().map_or(0, |s| s.stop_id);
         let (used_energy_j, typical_energy_j) = self
             .segment
@@ -1190,20 +1204,19 @@ impl Advisor {
             .map_or((0.0, 0.0), |s| (s.used_energy_j, s.typical_energy_j));
         // Dead-banded advised speed: the plan's speed one second ahead; a creep below
         // `CREEP_MPS` (a plan that arrives early and idles the last seconds away) is 0.
-        let ahead = chosen.profile.speed_at(1.0_f64.min(problem.duration_s()));
+        let ahead = profile.speed_at(1.0_f64.min(problem.duration_s()));
         let ahead = if ahead < CREEP_MPS { 0.0 } else { ahead };
         if (ahead - self.shown_speed_mps).abs() > self.config.dead_band_mps || ahead == 0.0 {
             self.shown_speed_mps = ahead;
         }
-        let cum = chosen.profile.cumulative_distance_m();
+        let cum = profile.cumulative_distance_m();
         let advice = Advice {
             stamp_s: now_s,
             stop_id,
             status,
             detail,
             dt_s: problem.dt_s,
-            speeds_mps: chosen
-                .profile
+            speeds_mps: profile
                 .speeds_mps
                 .iter()
                 .map(|&v| finite_or_zero(v))
@@ -1213,7 +1226,7 @@ impl Advisor {
                 .map(|&c| finite_or_zero((x_r - c).max(0.0)))
                 .collect(),
             advised_speed_mps: finite_or_zero(self.shown_speed_mps),
-            predicted_energy_j: finite_or_zero(chosen.energy.total_j),
+            predicted_energy_j: finite_or_zero(energy_j),
             used_energy_j,
             typical_energy_j,
             iterations,
@@ -1221,9 +1234,9 @@ impl Advisor {
             held,
         };
         if let Some(seg) = self.segment.as_mut() {
-            if !held {
+            if let Outcome::Solved(r) = plan {
                 seg.holdable = (status == AdviceStatus::Optimal).then_some(seg.speed_limit_mps);
-                seg.last = Some((chosen, now_s));
+                seg.last = Some((r, now_s));
             }
             seg.last_plan_s = now_s;
         }
