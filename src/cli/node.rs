@@ -6,7 +6,8 @@
 //!
 //! The select loop only reads, stamps and publishes: the advisor runs on its own thread
 //! ([`super::worker`]), fed through a coalescing mailbox, so a long re-plan never holds up
-//! the DDS readers or `/clock`. Every input's time is taken when it is received.
+//! the DDS readers or `/clock`. Every input's time is taken when it is received (in
+//! simulated time, its stamp when that is within 1 s of `/clock`: [`sim_input_time`]).
 
 use super::display::{DisplayArgs, DisplayFeed, FrameBuilder};
 use super::worker::{Mailbox, Worker, STOP_TARGET_BOUND};
@@ -66,6 +67,29 @@ fn wall_now_s() -> f64 {
         .duration_since(UNIX_EPOCH)
         .map_or(0.0, |d| d.as_secs_f64())
 }
+
+/// The time of an input received when the node's clock reads `now_s`.
+///
+/// On the wall clock it is the receive time: a peer's clock is not trusted. In simulated
+/// time `/clock` and the inputs come through different DDS readers, in any order, so the
+/// last `/clock` sample can be behind a message (sent after a tick not yet read) or ahead
+/// of it (a tick read before the message sent just before it). A stamp within
+/// [`SIM_STAMP_WINDOW_S`] of the clock, on either side, is therefore the input's time;
+/// otherwise (a peer's clock far off, a non-finite stamp) the clock's reading is. Taking
+/// the clock in the second case would date an older state at the newer tick, and the
+/// re-plan made from it would claim the newer time while the state of that time waits a
+/// whole re-plan period.
+fn sim_input_time(use_sim_time: bool, now_s: f64, stamp_s: f64) -> f64 {
+    if use_sim_time && stamp_s.is_finite() && (stamp_s - now_s).abs() < SIM_STAMP_WINDOW_S {
+        stamp_s
+    } else {
+        now_s
+    }
+}
+
+/// How far (s) a message's stamp may be from the last `/clock` sample and still be taken
+/// as its time, in simulated time.
+const SIM_STAMP_WINDOW_S: f64 = 1.0;
 
 fn level(status: AdviceStatus) -> u8 {
     match status {
@@ -267,17 +291,8 @@ async fn serve(
             wall_now_s()
         }
     };
-    // In simulated time a message stamped t cannot have arrived before t: when its stamp is
-    // up to 1 s ahead of the last /clock sample (the two come on different readers, in any
-    // order), the stamp is the time.
-    let now_for = |sim: Option<f64>, stamp: f64| {
-        let c = now(sim);
-        if settings.use_sim_time && stamp.is_finite() && stamp > c && stamp < c + 1.0 {
-            stamp
-        } else {
-            c
-        }
-    };
+    let now_for =
+        |sim: Option<f64>, stamp: f64| sim_input_time(settings.use_sim_time, now(sim), stamp);
     let mut stops = Box::pin(sub_stop.async_stream());
     let mut states = match &sub_state {
         Some(s) => s
@@ -423,4 +438,23 @@ async fn serve(
         last = Some(a);
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sim_time_takes_a_stamp_near_the_clock_and_the_clock_otherwise() {
+        // A state sent just before a tick that was read first keeps its own time.
+        assert_eq!(sim_input_time(true, 20.5, 20.0), 20.0);
+        // A state sent after a tick not yet read.
+        assert_eq!(sim_input_time(true, 20.0, 20.4), 20.4);
+        // A peer clock far off, or no stamp: the clock's reading.
+        assert_eq!(sim_input_time(true, 20.0, 25.0), 20.0);
+        assert_eq!(sim_input_time(true, 20.0, 10.0), 20.0);
+        assert_eq!(sim_input_time(true, 20.0, f64::NAN), 20.0);
+        // The wall clock never trusts a stamp.
+        assert_eq!(sim_input_time(false, 1.7e9, 1.7e9 - 0.2), 1.7e9);
+    }
 }
