@@ -361,7 +361,7 @@ const CREEP_MPS: f64 = 0.1;
 
 /// Largest constraint violation of a plan the advisor publishes (m/s, m, m/s² or a
 /// fraction of an envelope limit).
-const VALID_TOL: f64 = 1e-6;
+const VALID_TOL: f64 = crate::planner::FEASIBLE_TOL;
 
 /// Envelope violation (fraction of the limit) of a shifted previous plan above which
 /// the accelerate–cruise–brake profile is polished too ([`polish_repaired`]). Measured

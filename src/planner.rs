@@ -1,5 +1,6 @@
-//! The planner: global initializer (coarse DP) + SQP polish for a cold start, and the
-//! warm-start entry point for receding-horizon re-planning.
+//! The planner: global initializers (coarse DPs over speed × distance, and
+//! pulse-and-glide profiles) + SQP polish of eq. 12 for a cold start, and the warm-start
+//! entry point for receding-horizon re-planning.
 
 use crate::dp::{self, DpSettings};
 use crate::problem::{Grid, Problem};
@@ -26,8 +27,8 @@ fn seed_settings(problem: &Problem, grid: (f64, f64, f64, usize)) -> DpSettings 
     }
 }
 
-/// Screened seeds polished fully on the problem's grid.
-pub const POLISHED_CANDIDATES: usize = 2;
+/// Pulse counts of the cold start's pulse-and-glide seeds ([`Problem::pulse_and_glide`]).
+pub const PULSE_COUNTS: [usize; 10] = [1, 2, 3, 4, 5, 6, 8, 10, 12, 16];
 
 /// SQP iterations spent on each seed before the best is polished fully.
 pub const SCREEN_ITERATIONS: usize = 15;
@@ -41,11 +42,32 @@ fn coarse_steps(problem: &Problem) -> usize {
 use crate::profile::SpeedProfile;
 use crate::sqp::{self, Multipliers, NoClock, Sqp, SqpResult, SqpSettings, StartPoint, Stopwatch};
 
+/// Constraint violation up to which a candidate counts as feasible when the cold start
+/// picks the best (the advisor accepts a plan to the same tolerance).
+pub const FEASIBLE_TOL: f64 = 1e-6;
+
+/// Whether candidate `a` is better than `b` for `problem`: within every constraint to
+/// [`FEASIBLE_TOL`] beats outside; then the lower energy, or for two infeasible ones the
+/// smaller violation. (An SQP stopped at its iteration limit can return an iterate that
+/// is short of the distance and so cheaper than every feasible candidate.)
+fn better(problem: &Problem, a: &SqpResult, b: &SqpResult) -> bool {
+    let va = problem.constraint_violation(&a.profile).max();
+    let vb = problem.constraint_violation(&b.profile).max();
+    match (va <= FEASIBLE_TOL, vb <= FEASIBLE_TOL) {
+        (true, false) => true,
+        (false, true) => false,
+        (true, true) => a.energy.total_j < b.energy.total_j,
+        (false, false) => va < vb,
+    }
+}
+
 /// How a plan was initialized.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Start {
     /// Coarse DP over speed × distance, resampled and projected.
     Dp,
+    /// A pulse-and-glide profile ([`Problem::pulse_and_glide`]), projected.
+    PulseGlide,
     /// A given guess (warm start).
     Warm,
     /// The fastest feasible profile scaled down (used when the DP finds no path).
@@ -149,8 +171,9 @@ impl Planner {
         &mut self.sqp.settings
     }
 
-    /// Cold start: several coarse DPs → each polished by the SQP on a coarse grid → the
-    /// best one polished on the problem's grid.
+    /// Cold start: coarse DPs and pulse-and-glide profiles → each screened by the SQP on a
+    /// coarse grid → the best of each family polished on the problem's grid, with two
+    /// seeds polished there directly; the best is kept.
     pub fn plan(&mut self, problem: &Problem) -> Plan {
         self.plan_with_clock(problem, &NoClock)
     }
@@ -159,8 +182,8 @@ impl Planner {
     ///
     /// The problem is strongly multimodal on realistic maps (pulse-and-glide optima whose
     /// number and place of pulses are combinatorial), and which DP grid seeds the best
-    /// basin varies from case to case; so the planner polishes one seed per grid of
-    /// [`SEED_GRIDS`] and keeps the best.
+    /// basin varies from case to case; so the planner screens one seed per grid of
+    /// [`SEED_GRIDS`] and one per pulse count of [`PULSE_COUNTS`], and keeps the best.
     pub fn plan_with_clock(&mut self, problem: &Problem, clock: &dyn Stopwatch) -> Plan {
         let t_start = clock.elapsed();
         let mut plan = self.plan_multiseed(problem, clock);
@@ -177,7 +200,7 @@ impl Planner {
                     self.polish_with_clock(problem, &base.result.profile, None, Start::Dp, clock);
                 let iterations =
                     plan.result.iterations + base.result.iterations + cont.result.iterations;
-                if cont.result.energy.total_j < plan.result.energy.total_j {
+                if better(problem, &cont.result, &plan.result) {
                     plan = cont;
                 }
                 plan.result.iterations = iterations;
@@ -198,54 +221,69 @@ impl Planner {
             None
         };
         let stage_problem = coarse.as_ref().unwrap_or(problem);
-        // Screen the seeds with a short SQP each, then polish only the best one fully.
+        let same_grid = coarse.is_none();
         let mut screen = Planner::new(SqpSettings {
             max_iter: SCREEN_ITERATIONS,
             ..self.sqp.settings.clone()
         });
-        let mut screened: Vec<Plan> = Vec::with_capacity(SEED_GRIDS.len());
         let mut iterations = 0;
-        for grid in SEED_GRIDS {
-            let settings = seed_settings(stage_problem, grid);
-            let Some(sol) = dp::solve(stage_problem, &settings) else {
-                continue;
-            };
-            let plan =
-                screen.polish_with_clock(stage_problem, &sol.profile, None, Start::Dp, clock);
-            iterations += plan.result.iterations;
-            screened.push(plan);
-        }
-        screened.sort_by(|a, b| a.result.energy.total_j.total_cmp(&b.result.energy.total_j));
-        // Polish the best few fully on the problem's grid and keep the best of them.
-        let same_grid = coarse.is_none();
         let mut best: Option<Plan> = None;
-        for cand in screened.into_iter().take(POLISHED_CANDIDATES) {
-            let mult = same_grid.then(|| cand.result.multipliers.clone());
-            let full =
-                self.polish_with_clock(problem, &cand.result.profile, mult, Start::Dp, clock);
-            iterations += full.result.iterations;
-            let pick = full;
+        let keep = |p: &Problem, best: &mut Option<Plan>, plan: Plan, iterations: &mut usize| {
+            *iterations += plan.result.iterations;
             if best
                 .as_ref()
-                .is_none_or(|b| pick.result.energy.total_j < b.result.energy.total_j)
+                .is_none_or(|b| better(p, &plan.result, &b.result))
             {
-                best = Some(pick);
+                *best = Some(plan);
+            }
+        };
+        // Two families of seeds, each screened with a short SQP on the stage grid: the
+        // DPs of SEED_GRIDS, and the pulse-and-glide profiles of PULSE_COUNTS. The best
+        // screened seed of each family is polished fully on the problem's grid. (One
+        // ranking across both let the pulse-and-glide seeds, which screen well, push out
+        // the DP seed that would have won after the full polish.)
+        let dp_seeds = SEED_GRIDS
+            .iter()
+            .filter_map(|&g| dp::solve(stage_problem, &seed_settings(stage_problem, g)))
+            .map(|sol| sol.profile)
+            .collect::<Vec<_>>();
+        let pg_seeds = PULSE_COUNTS
+            .iter()
+            .filter_map(|&k| stage_problem.pulse_and_glide(k))
+            .collect::<Vec<_>>();
+        for (family, start) in [(dp_seeds, Start::Dp), (pg_seeds, Start::PulseGlide)] {
+            let mut winner: Option<Plan> = None;
+            for seed in &family {
+                let plan = screen.polish_with_clock(stage_problem, seed, None, start, clock);
+                keep(stage_problem, &mut winner, plan, &mut iterations);
+            }
+            if let Some(cand) = winner {
+                let mult = same_grid.then(|| cand.result.multipliers.clone());
+                let full =
+                    self.polish_with_clock(problem, &cand.result.profile, mult, start, clock);
+                keep(problem, &mut best, full, &mut iterations);
             }
         }
-        // One more candidate straight on the problem's grid: the coarse DP path resampled
-        // to it. The screened seeds are polished on a coarser grid first, and resampling
+        // Two more candidates straight on the problem's grid. The coarse DP path resampled
+        // to it: the screened seeds are polished on a coarser grid first, and resampling
         // their first step can leave the start a step late (a separate local optimum the
         // full polish cannot leave: vehicle 1 / map type 2, 350 m, N = 100 ended 0.8 %
         // above the optimum that IPOPT and this candidate find).
         if let Some(sol) = dp::solve(problem, &DpSettings::coarse(problem)) {
             let direct = self.polish_with_clock(problem, &sol.profile, None, Start::Dp, clock);
-            iterations += direct.result.iterations;
-            if best
-                .as_ref()
-                .is_none_or(|b| direct.result.energy.total_j < b.result.energy.total_j)
-            {
-                best = Some(direct);
-            }
+            keep(problem, &mut best, direct, &mut iterations);
+        }
+        // And the pulse-and-glide seed of least energy on the problem's grid, where its
+        // pulses and glides are exact rather than resampled.
+        let model = problem.energy_model();
+        let pg = PULSE_COUNTS
+            .iter()
+            .filter_map(|&k| problem.pulse_and_glide(k))
+            .map(|p| (model.evaluate(&p).total_j, p))
+            .min_by(|a, b| a.0.total_cmp(&b.0));
+        if let Some((_, seed)) = pg {
+            let direct = self.polish_with_clock(problem, &seed, None, Start::PulseGlide, clock);
+            keep(problem, &mut best, direct, &mut iterations);
         }
         let mut plan = match best {
             Some(b) => b,

@@ -634,6 +634,82 @@ impl Problem {
         self.constraint_violation(&p).is_feasible(1e-9).then_some(p)
     }
 
+    /// The speed after a step of `dt` from `va` with zero wheel force (coasting), by the
+    /// energy model's quadrature: the root of `F(va, vb) = 0` (eq. 8), which exists and is
+    /// unique since `F` grows with `vb` at least as fast as `m_eff/dt`; at or below rest, 0.
+    pub fn coast_next(&self, va: f64, dt: f64) -> f64 {
+        let model = self.energy_model();
+        let mut vb = va;
+        for _ in 0..8 {
+            let kin = model.kinematics(va, vb, dt);
+            let k = self.vehicle.gear_ratio / self.vehicle.wheel_radius_m;
+            let (f, df) = (kin.torque * k, kin.d_torque[1] * k);
+            if !df.is_finite() || df <= 0.0 || f.abs() < 1e-9 {
+                break;
+            }
+            vb -= f / df;
+        }
+        vb.max(0.0)
+    }
+
+    /// A pulse-and-glide profile with `pulses` pulses: from `v_0`, accelerate as hard as
+    /// the limits allow to a peak speed `p`, coast (zero wheel force,
+    /// [`Problem::coast_next`]), and at each of the times `i·T/pulses` (i = 1, …) pulse
+    /// back to `p` as hard as the limits allow; brake as hard as the limits allow to rest
+    /// at the stop. `p` is found by bisection so that the profile covers about `X` (the
+    /// result is a seed, to be projected onto the constraints, not a feasible point).
+    /// `None` when no peak speed covers `X` within 5 %, e.g. a single launch on a long
+    /// segment.
+    ///
+    /// On maps whose efficiency rises with torque the optimum is of this shape (the notes
+    /// on the problem's multimodality): hard pulses, zero-force glides, their number a
+    /// combinatorial choice. A speed-grid DP cannot represent a glide (it alternates small
+    /// positive and negative forces), so its seeds can start in the basin of moderate
+    /// accelerations.
+    pub fn pulse_and_glide(&self, pulses: usize) -> Option<SpeedProfile> {
+        let (n, dt, x) = (self.n_steps, self.dt_s, self.distance_m());
+        let pulses = pulses.max(1);
+        let at = |peak: f64| {
+            let mut v = Vec::with_capacity(n + 1);
+            v.push(self.v0_mps());
+            let mut pulsing = self.v0_mps() < peak;
+            let mut next = 1;
+            for k in 0..n {
+                if next < pulses && k * pulses >= next * n {
+                    pulsing = true;
+                    next += 1;
+                }
+                let va = v[k];
+                let vb = if pulsing {
+                    self.max_next(va, dt, Envelope::ALL).min(peak.max(va))
+                } else {
+                    self.coast_next(va, dt)
+                };
+                if vb >= peak - 1e-9 {
+                    pulsing = false;
+                }
+                v.push(vb);
+            }
+            SpeedProfile::new(dt, self.two_pass(&v, dt, Envelope::ALL))
+        };
+        let (mut lo, mut hi) = (0.0, self.v_max_mps);
+        let mut best: Option<(f64, SpeedProfile)> = None;
+        for _ in 0..60 {
+            let peak = 0.5 * (lo + hi);
+            let p = at(peak);
+            let err = p.distance_m() - x;
+            if best.as_ref().is_none_or(|(e, _)| err.abs() < e.abs()) {
+                best = Some((err, p));
+            }
+            if err < 0.0 {
+                lo = peak;
+            } else {
+                hi = peak;
+            }
+        }
+        best.filter(|(e, _)| e.abs() <= 0.05 * x).map(|(_, p)| p)
+    }
+
     fn check_reachable(&self) -> Result<(), ProblemError> {
         let x = self.distance_m();
         let (fast, _) = self.fastest_profile(self.n_steps, self.dt_s);
@@ -1134,5 +1210,65 @@ mod tests {
         assert!(p.shifted_onto_distance(&far).is_none());
         // Wrong grid: none.
         assert!(p.shifted_onto_distance(&plan.resample(50)).is_none());
+    }
+
+    #[test]
+    fn a_coast_step_has_zero_wheel_force() {
+        let p = problem("type2", Request::stop_to_stop(350.0, 7.0).with_steps(100)).unwrap();
+        let model = p.energy_model();
+        for va in [0.5, 3.0, 9.0, 25.0] {
+            for dt in [0.1, 0.5, 2.0] {
+                let vb = p.coast_next(va, dt);
+                assert!(vb < va, "{va} -> {vb}");
+                let torque = model.kinematics(va, vb, dt).torque;
+                assert!(torque.abs() < 1e-6, "va {va} dt {dt}: torque {torque} N·m");
+            }
+        }
+        assert_eq!(p.coast_next(0.0, 0.5), 0.0);
+    }
+
+    #[test]
+    fn pulse_and_glide_seeds_pulse_at_the_limits_glide_and_cover_the_distance() {
+        for (vehicle, x, v, n) in [("type1", 210.0, 7.0, 100), ("type2", 2100.0, 10.0, 300)] {
+            let p = problem(vehicle, Request::stop_to_stop(x, v).with_steps(n)).unwrap();
+            let model = p.energy_model();
+            let mut found = 0;
+            for pulses in [1, 2, 4, 8] {
+                let Some(seed) = p.pulse_and_glide(pulses) else {
+                    continue;
+                };
+                found += 1;
+                let case = format!("{vehicle} {x} m, {pulses} pulses");
+                assert!(
+                    (seed.distance_m() - x).abs() <= 0.05 * x,
+                    "{case}: {}",
+                    seed.distance_m()
+                );
+                within_limits(&p, &seed, 1e-9).unwrap_or_else(|e| panic!("{case}: {e}"));
+                assert_eq!(seed.speeds_mps[n], 0.0, "{case}");
+                // Most steps glide (zero force); the pulses count as given (each a run of
+                // steps with positive torque), but the final braking may take the last.
+                let torques: Vec<f64> = seed
+                    .speeds_mps
+                    .windows(2)
+                    .map(|w| model.kinematics(w[0], w[1], p.dt_s).torque)
+                    .collect();
+                let glides = torques.iter().filter(|t| t.abs() < 1e-6).count();
+                assert!(glides >= n / 2, "{case}: {glides} of {n} steps glide");
+                let runs = torques
+                    .windows(2)
+                    .filter(|w| w[0] <= 1e-6 && w[1] > 1e-6)
+                    .count()
+                    + usize::from(torques[0] > 1e-6);
+                assert!(
+                    runs == pulses || runs + 1 == pulses,
+                    "{case}: {runs} pulses"
+                );
+            }
+            assert!(found >= 2, "{vehicle} {x} m: {found} seeds");
+        }
+        // A single launch cannot glide 2100 m at 10 m/s: no seed rather than a wrong one.
+        let p = problem("type1", Request::stop_to_stop(2100.0, 10.0).with_steps(300)).unwrap();
+        assert!(p.pulse_and_glide(1).is_none());
     }
 }

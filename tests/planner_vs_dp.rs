@@ -39,9 +39,10 @@ fn planner_matches_oracle_350m() {
 }
 
 // Not met yet (map type 5: the planner is 0.5 % above the polished fine DP on vehicle 1,
-// 2.0 % on vehicle 2); run with `cargo test --release -- --ignored`.
+// 1.6 % on vehicle 2; on every other map it is now below it, by up to 14 %); run with
+// `cargo test --release -- --ignored`.
 #[test]
-#[ignore = "target not met at 2100 m: on map type 5 the planner is 0.5 % (vehicle 1) and 2.0 % (vehicle 2) above the polished fine DP"]
+#[ignore = "target not met at 2100 m: on map type 5 the planner is 0.5 % (vehicle 1) and 1.6 % (vehicle 2) above the polished fine DP"]
 fn planner_matches_oracle_2100m() {
     compare(2100.0, 7.0, 300);
 }

@@ -24,3 +24,18 @@ fn planner_does_not_start_a_step_late() {
         &plan.profile.speeds_mps[..4]
     );
 }
+
+/// Vehicle 2 / map type 1 (efficiency rising with torque), 210 m at 7 m/s, N = 300:
+/// IPOPT from the benchmark's common guess found 64.71 kWs, launching at a_max = 8 m/s²
+/// and gliding, where the planner ended at 71.53 kWs, launching at 5 m/s² (every DP seed
+/// started in that basin: a speed grid cannot represent a glide). The planner now also
+/// screens pulse-and-glide seeds, and reaches 61.9 kWs.
+#[test]
+fn planner_launches_hard_and_glides_on_a_torque_rising_map() {
+    let p = problem("type2", "type1", 210.0, 7.0, 300);
+    let plan = Planner::default().plan(&p).result;
+    let e = plan.energy.total_j / 1e3;
+    assert!(e <= 64.714, "planner {e:.3} kWs, IPOPT 64.714 kWs");
+    let launch = (plan.profile.speeds_mps[5] - plan.profile.speeds_mps[0]) / (5.0 * p.dt_s);
+    assert!(launch > 7.5, "launch {launch:.2} m/s² over the first 0.5 s");
+}

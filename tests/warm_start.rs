@@ -66,15 +66,18 @@ fn warm_replans(check_rest: bool) {
                 warm.energy.total_j / 1e3
             );
             // At least as good as the rest of the previous plan (a warm start keeps its
-            // basin; a cold re-plan may land in a better or a worse one).
-            let spent: f64 = p
+            // basin; a cold re-plan may land in a better or a worse one): the plan from
+            // t = shift on, sampled on the new problem's grid, by the same quadrature.
+            // (Taking the cold energy minus what its first 0.1 s cost on a finer grid
+            // mixes two quadratures, up to 1.6 % apart for a plan that launches hard.)
+            let rest = p2
                 .energy_model()
-                .evaluate(&speed_advisor::SpeedProfile::new(
-                    fine.dt_s,
-                    fine.speeds_mps[..=k_shift].to_vec(),
+                .evaluate(&speed_advisor::planner::shifted_guess(
+                    &p2,
+                    &cold.profile,
+                    shift,
                 ))
                 .total_j;
-            let rest = cold.energy.total_j - spent;
             assert!(
                 !check_rest || warm.energy.total_j <= rest * 1.002 + 10.0,
                 "{veh}/{map}: warm {} J > rest {rest} J",
