@@ -1291,6 +1291,68 @@ pub fn project(problem: &Problem, guess: &SpeedProfile) -> Option<SpeedProfile> 
 mod tests {
     use super::*;
 
+    /// The upper triangle of the QP's KKT pattern `[P + I, Aᵀ; A, −I]`, as Clarabel
+    /// assembles it for zero and nonnegative cones (diagonal cone blocks).
+    fn kkt_pattern(lay: &Layout) -> CscMatrix<f64> {
+        let (m, nc) = (lay.rows, lay.cols);
+        let mut cols: Vec<Vec<usize>> = vec![Vec::new(); nc + m];
+        for (j, col) in cols.iter_mut().enumerate().take(nc) {
+            let p = &lay.p_csc;
+            col.extend(
+                p.rowval[p.colptr[j]..p.colptr[j + 1]]
+                    .iter()
+                    .filter(|&&i| i < j),
+            );
+            col.push(j);
+        }
+        let a = &lay.a_csc;
+        for j in 0..nc {
+            for &r in &a.rowval[a.colptr[j]..a.colptr[j + 1]] {
+                cols[nc + r].push(j);
+            }
+        }
+        for r in 0..m {
+            cols[nc + r].push(nc + r);
+        }
+        let (mut colptr, mut rowval, mut nz) = (vec![0], Vec::new(), Vec::new());
+        for (j, col) in cols.iter_mut().enumerate() {
+            col.sort_unstable();
+            for &i in col.iter() {
+                rowval.push(i);
+                // Quasi-definite values: +1 on the primal diagonal, −1 on the dual one.
+                nz.push(if i != j {
+                    0.25
+                } else if j < nc {
+                    1.0
+                } else {
+                    -1.0
+                });
+            }
+            colptr.push(rowval.len());
+        }
+        CscMatrix::new(nc + m, nc + m, colptr, rowval, nz)
+    }
+
+    /// The cost of each interior-point iteration is the LDLᵀ factor of the KKT system;
+    /// the QP's banded pattern (with its one dense distance row) must keep that factor
+    /// linear in N under Clarabel's AMD ordering (measured: 5 685 nonzeros in L for the
+    /// 3 298 rows at N = 300, the README's *Where the time goes*).
+    #[test]
+    fn kkt_factor_has_no_fill_in() {
+        for (n, k_pen) in [(60, 0), (300, 0), (300, 6)] {
+            let lay = Layout::new(n, k_pen);
+            let kkt = kkt_pattern(&lay);
+            let f = clarabel::qdldl::QDLDLFactorisation::new(&kkt, None).unwrap();
+            let rows = kkt.n;
+            assert!(
+                f.nnzL() <= 2 * kkt.nnz(),
+                "N = {n}, K = {k_pen}: nnz(L) = {} for a KKT matrix of {rows} rows and {} nonzeros",
+                f.nnzL(),
+                kkt.nnz()
+            );
+        }
+    }
+
     #[test]
     fn modified_ldl_keeps_pd_matrices_and_fixes_indefinite_ones() {
         // Positive definite: unchanged.
