@@ -1,5 +1,6 @@
 //! Cold and warm solves at N = 100 and N = 300 on every map (vehicle type 1, 350 m at
-//! 7 m/s). Cold: the full planner (DP seeds + SQP). Warm: re-planning after a 0.1 s
+//! 7 m/s), with each QP solver (Clarabel; `-reduced`: the reduced-KKT interior point of
+//! `speed_advisor::qp`). Cold: the full planner (DP seeds + SQP). Warm: re-planning after a 0.1 s
 //! shift from the previous plan. Warm-aligned: re-planning one step later on the same
 //! grid, as the advisor does. Held: the advisor's hold of the plan one step later
 //! (`planner::held`), on the plan and 0.5 m ahead of it.
@@ -10,7 +11,7 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use speed_advisor::map::Powertrain;
 use speed_advisor::planner::{held, Planner};
 use speed_advisor::problem::{Grid, Problem, Request};
-use speed_advisor::sqp::NoClock;
+use speed_advisor::sqp::{NoClock, QpSolver, SqpSettings};
 use speed_advisor::Vehicle;
 use std::hint::black_box;
 use std::time::Duration;
@@ -54,36 +55,58 @@ fn bench(c: &mut Criterion) {
             .measurement_time(Duration::from_secs(3));
         for map in MAPS {
             let p = problem(map, n);
-            group.bench_with_input(BenchmarkId::new("cold", map), &p, |b, p| {
-                b.iter(|| black_box(Planner::default().plan(p).result.energy.total_j))
-            });
-            let mut planner = Planner::default();
-            let prev = planner.plan(&p).result;
-            let p2 = shifted(&p, &prev.profile);
-            group.bench_with_input(BenchmarkId::new("warm", map), &p2, |b, p2| {
-                b.iter(|| {
-                    black_box(
-                        planner
-                            .replan(p2, &prev, 0.1, &NoClock)
-                            .result
-                            .energy
-                            .total_j,
-                    )
-                })
-            });
+            let mut prev = None;
+            for qp_solver in [QpSolver::Clarabel, QpSolver::Reduced] {
+                let settings = SqpSettings {
+                    qp_solver,
+                    ..SqpSettings::default()
+                };
+                // Clarabel keeps the names of earlier runs; the reduced solver is suffixed.
+                let name = |what: &str| match qp_solver {
+                    QpSolver::Clarabel => what.to_string(),
+                    other => format!("{what}-{}", other.as_str()),
+                };
+                group.bench_with_input(BenchmarkId::new(name("cold"), map), &p, |b, p| {
+                    b.iter(|| {
+                        black_box(Planner::new(settings.clone()).plan(p).result.energy.total_j)
+                    })
+                });
+                let mut planner = Planner::new(settings.clone());
+                let cold = planner.plan(&p).result;
+                let p2 = shifted(&p, &cold.profile);
+                group.bench_with_input(BenchmarkId::new(name("warm"), map), &p2, |b, p2| {
+                    b.iter(|| {
+                        black_box(
+                            planner
+                                .replan(p2, &cold, 0.1, &NoClock)
+                                .result
+                                .energy
+                                .total_j,
+                        )
+                    })
+                });
+                let p3 = one_step_later(&p, &cold.profile);
+                let dt = p.dt_s;
+                group.bench_with_input(
+                    BenchmarkId::new(name("warm-aligned"), map),
+                    &p3,
+                    |b, p3| {
+                        b.iter(|| {
+                            black_box(
+                                planner
+                                    .replan(p3, &cold, dt, &NoClock)
+                                    .result
+                                    .energy
+                                    .total_j,
+                            )
+                        })
+                    },
+                );
+                prev.get_or_insert(cold);
+            }
+            let prev = prev.expect("planned");
             let p3 = one_step_later(&p, &prev.profile);
             let dt = p.dt_s;
-            group.bench_with_input(BenchmarkId::new("warm-aligned", map), &p3, |b, p3| {
-                b.iter(|| {
-                    black_box(
-                        planner
-                            .replan(p3, &prev, dt, &NoClock)
-                            .result
-                            .energy
-                            .total_j,
-                    )
-                })
-            });
             // The advisor's hold of the same plan one step later, on it and 0.5 m ahead
             // of it: no SQP, the tail moved onto the distance and checked.
             for (name, ahead) in [("held", 0.0), ("held-0.5m", 0.5)] {

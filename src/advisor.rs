@@ -64,7 +64,7 @@ use crate::map::Powertrain;
 use crate::planner::{feasible_seed, Planner};
 use crate::problem::{Grid, Problem, ProblemError, Request};
 use crate::profile::SpeedProfile;
-use crate::sqp::{Multipliers, SqpResult, SqpSettings, SqpStatus, Stopwatch};
+use crate::sqp::{Multipliers, QpSolver, SqpResult, SqpSettings, SqpStatus, Stopwatch};
 use crate::typical::TypicalProfile;
 use crate::vehicle::Vehicle;
 use std::time::Duration;
@@ -143,6 +143,8 @@ pub struct AdvisorConfig {
     /// (the optimal plan brakes at the limit at the end, so tracking errors of a few
     /// centimetres make the exact target infeasible), s.
     pub arrival_slack_s: f64,
+    /// The solver of the SQP's QPs.
+    pub qp_solver: QpSolver,
 }
 
 impl Default for AdvisorConfig {
@@ -163,6 +165,7 @@ impl Default for AdvisorConfig {
             arrival_tolerance_m: 2.0,
             passed_tolerance_m: 5.0,
             arrival_slack_s: 1.0,
+            qp_solver: QpSolver::Clarabel,
         }
     }
 }
@@ -584,11 +587,15 @@ impl Advisor {
             (0.0..=5.0).contains(&c.penalty.fraction),
             "must be in [0, 5]",
         )?;
+        let qp_solver = config.qp_solver;
         Ok(Self {
             vehicle,
             powertrain,
             config,
-            planner: Planner::default(),
+            planner: Planner::new(SqpSettings {
+                qp_solver,
+                ..SqpSettings::default()
+            }),
             cycle: DriveCycle::ftp75(),
             segment: None,
             last_state: None,

@@ -27,6 +27,7 @@ pub mod params;
 pub mod planner;
 pub mod problem;
 pub mod profile;
+pub mod qp;
 pub mod replay;
 pub mod report;
 pub mod settings;

@@ -65,6 +65,7 @@ pub const KNOWN_PARAMETERS: &[&str] = &[
     "diagnostics_period_s",
     "frame_id",
     "vehicle_state_type",
+    "qp_solver",
 ];
 
 fn invalid(name: &str, v: &ParamValue, reason: &str) -> ParamsError {
@@ -143,6 +144,16 @@ impl NodeSettings {
             hold_speed_tol_mps: get_f64(a, "hold_speed_tol_mps", d.hold_speed_tol_mps)?,
             hold_distance_tol_m: get_f64(a, "hold_distance_tol_m", d.hold_distance_tol_m)?,
             max_hold_s: get_f64(a, "max_hold_s", d.max_hold_s)?,
+            qp_solver: {
+                let name = get_str(a, "qp_solver", d.qp_solver.as_str())?;
+                name.parse().map_err(|_| {
+                    invalid(
+                        "qp_solver",
+                        &ParamValue::Str(name),
+                        "must be clarabel or reduced",
+                    )
+                })?
+            },
             ..d
         };
         let state_type = get_str(a, "vehicle_state_type", "speed_advisor_msgs/VehicleState")?;
@@ -191,6 +202,7 @@ impl NodeSettings {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sqp::QpSolver;
 
     #[test]
     fn defaults_unknown_names_and_wrong_types() {
@@ -206,5 +218,12 @@ mod tests {
         let a = RosArgs::parse(&["-p".into(), "vehicle_state_type:=x/Y".into()]).unwrap();
         let e = NodeSettings::from_args(&a).unwrap_err().to_string();
         assert!(e.contains("vehicle_state_type") && e.contains("x/Y"), "{e}");
+        assert_eq!(s.advisor.qp_solver, QpSolver::Clarabel);
+        let a = RosArgs::parse(&["-p".into(), "qp_solver:=reduced".into()]).unwrap();
+        let s = NodeSettings::from_args(&a).unwrap();
+        assert_eq!(s.advisor.qp_solver, QpSolver::Reduced);
+        let a = RosArgs::parse(&["-p".into(), "qp_solver:=osqp".into()]).unwrap();
+        let e = NodeSettings::from_args(&a).unwrap_err().to_string();
+        assert!(e.contains("qp_solver") && e.contains("osqp"), "{e}");
     }
 }

@@ -1,5 +1,6 @@
 //! Sequential quadratic programming on the discretized problem (eq. 12), each
-//! iteration a convex QP solved by Clarabel.
+//! iteration a convex QP solved by Clarabel (or, with [`QpSolver::Reduced`], by the
+//! interior-point method of [`crate::qp`] on the same data).
 //!
 //! # The lifted problem
 //! With the epigraph variables `s_n` of eq. 10 and elastic variables `t_n ≥ 0` for the
@@ -52,6 +53,7 @@
 use crate::energy::{EnergyBreakdown, EnergyModel};
 use crate::problem::Problem;
 use crate::profile::SpeedProfile;
+use crate::qp::ReducedQp;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
@@ -106,6 +108,8 @@ pub struct SqpSettings {
     pub hessian_augment: bool,
     /// Iteration limit of each QP.
     pub qp_max_iter: u32,
+    /// The solver of each QP.
+    pub qp_solver: QpSolver,
     /// Wall-time budget; checked between iterations with the injected stopwatch.
     pub time_budget: Option<Duration>,
 }
@@ -123,7 +127,43 @@ impl Default for SqpSettings {
             hessian_floor: 1e-6,
             hessian_augment: true,
             qp_max_iter: 60,
+            qp_solver: QpSolver::Clarabel,
             time_budget: None,
+        }
+    }
+}
+
+/// The solver of the SQP's QPs; both take the same data and tolerances (10⁻⁸).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum QpSolver {
+    /// Clarabel's interior-point method on the full KKT system.
+    #[default]
+    Clarabel,
+    /// The interior-point method of [`crate::qp`] on the reduced KKT system (the
+    /// inequality rows eliminated), factored by Clarabel's QDLDL.
+    Reduced,
+}
+
+impl QpSolver {
+    /// Text for logs, tables and the command line.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            QpSolver::Clarabel => "clarabel",
+            QpSolver::Reduced => "reduced",
+        }
+    }
+}
+
+impl std::str::FromStr for QpSolver {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "clarabel" => Ok(QpSolver::Clarabel),
+            "reduced" => Ok(QpSolver::Reduced),
+            other => Err(format!(
+                "unknown QP solver {other:?} (expected \"clarabel\" or \"reduced\")"
+            )),
         }
     }
 }
@@ -418,10 +458,27 @@ impl Layout {
 struct Workspace {
     layout: Layout,
     solver: Option<DefaultSolver<f64>>,
+    /// The reduced-KKT solver, when [`QpSolver::Reduced`] is chosen (built on first use).
+    reduced: Option<ReducedQp>,
     a_nz: Vec<f64>,
     p_nz: Vec<f64>,
     q: Vec<f64>,
     b: Vec<f64>,
+}
+
+impl Linearization {
+    /// The multipliers of a cold start: λ = 1 on the active branch of each step, μ = 0.
+    fn cold_multipliers(&self) -> Multipliers {
+        Multipliers {
+            branch: self
+                .fwd
+                .iter()
+                .zip(&self.reg)
+                .map(|(f, r)| if f >= r { [1.0, 0.0] } else { [0.0, 1.0] })
+                .collect(),
+            envelope: vec![[0.0; 4]; self.fwd.len()],
+        }
+    }
 }
 
 /// Linearization of the nonlinear functions at an iterate.
@@ -456,6 +513,9 @@ impl std::fmt::Debug for Sqp {
     }
 }
 
+/// Tolerance of every QP (gap, absolute and relative, and feasibility).
+const QP_TOL: f64 = 1e-8;
+
 fn qp_settings(max_iter: u32) -> DefaultSettings<f64> {
     // Iterative refinement roughly doubles the cost of each IPM iteration and buys
     // nothing at the accuracy the SQP needs (measured: 15 → 8 ms per QP at N = 300).
@@ -465,9 +525,9 @@ fn qp_settings(max_iter: u32) -> DefaultSettings<f64> {
         .input_sparse_dropzeros(false)
         .iterative_refinement_enable(false)
         .max_iter(max_iter)
-        .tol_gap_abs(1e-8)
-        .tol_gap_rel(1e-8)
-        .tol_feas(1e-8)
+        .tol_gap_abs(QP_TOL)
+        .tol_gap_rel(QP_TOL)
+        .tol_feas(QP_TOL)
         .build()
         .expect("static Clarabel settings are valid")
 }
@@ -895,9 +955,23 @@ impl Sqp {
         }
     }
 
-    /// Solves the QP in the workspace, building the Clarabel solver on first use.
+    /// Solves the QP in the workspace with the chosen solver, building it on first use.
     fn solve_qp(&self, ws: &mut Workspace) -> Option<(Vec<f64>, Vec<f64>)> {
         let lay = &ws.layout;
+        if self.settings.qp_solver == QpSolver::Reduced {
+            if ws.reduced.is_none() {
+                ws.reduced = Some(ReducedQp::new(&lay.p_csc, &lay.a_csc)?);
+            }
+            let sol = ws.reduced.as_mut()?.solve(
+                &ws.p_nz,
+                &ws.q,
+                &ws.a_nz,
+                &ws.b,
+                self.settings.qp_max_iter,
+                QP_TOL,
+            );
+            return sol.ok().map(|s| (s.x, s.z));
+        }
         if ws.solver.is_none() {
             let mut p = lay.p_csc.clone();
             p.nzval.copy_from_slice(&ws.p_nz);
@@ -949,6 +1023,7 @@ impl Sqp {
                     b: vec![0.0; layout.rows],
                     q,
                     solver: None,
+                    reduced: None,
                     layout,
                 }
             }
@@ -978,21 +1053,7 @@ impl Sqp {
             .multipliers
             .clone()
             .filter(|m| m.branch.len() == n)
-            .unwrap_or_else(|| {
-                // Cold: λ = 1 on the active branch.
-                Multipliers {
-                    branch: (0..n)
-                        .map(|s| {
-                            if lin.fwd[s] >= lin.reg[s] {
-                                [1.0, 0.0]
-                            } else {
-                                [0.0, 1.0]
-                            }
-                        })
-                        .collect(),
-                    envelope: vec![[0.0; 4]; n],
-                }
-            });
+            .unwrap_or_else(|| lin.cold_multipliers());
         // A warm start is near a solution: start with a small trust region so that the
         // first steps stay in its basin.
         let warm = start
@@ -1450,6 +1511,76 @@ mod workspace_tests {
     use crate::problem::Request;
     use crate::Vehicle;
 
+    /// The projected feasible seed of `p` and a second, different iterate near it.
+    fn two_iterates(p: &Problem) -> [Vec<f64>; 2] {
+        let n = p.n_steps;
+        let a = project(p, &crate::planner::feasible_seed(p))
+            .unwrap()
+            .speeds_mps;
+        let b = a
+            .iter()
+            .enumerate()
+            .map(|(i, v)| if i == 0 || i == n { *v } else { v * 0.97 + 0.2 })
+            .collect();
+        [a, b]
+    }
+
+    /// Clarabel and the reduced-KKT solver reach the same optimal value on the SQP's own
+    /// QPs: short and long grids, with and without the transient penalty's window, at
+    /// the cold start and at a perturbed iterate.
+    #[test]
+    fn reduced_qp_matches_clarabel_on_sqp_qps() {
+        use crate::energy::TransientPenalty;
+        for (map, n, penalty) in [("type2", 40, 0.0), ("type5", 300, 0.0), ("type3", 120, 0.3)] {
+            let car = Vehicle::load("type1").unwrap();
+            let pt = Powertrain::load(map, &car.motor).unwrap();
+            let mut req = Request::stop_to_stop(350.0, 7.0).with_steps(n);
+            req.penalty = TransientPenalty::with_fraction(penalty);
+            let p = Problem::new(car, pt, req).unwrap();
+            let k_pen = if p.request.penalty.is_active() {
+                p.request.penalty.window_steps(p.dt_s)
+            } else {
+                0
+            };
+            for v in two_iterates(&p) {
+                let mut objective = Vec::new();
+                for qp_solver in [QpSolver::Clarabel, QpSolver::Reduced] {
+                    let mut sqp = Sqp::new(SqpSettings {
+                        qp_solver,
+                        ..SqpSettings::default()
+                    });
+                    let mut ws = sqp.workspace_for(n, k_pen);
+                    let lin = sqp.linearize(&p, &v, k_pen);
+                    let mult = lin.cold_multipliers();
+                    sqp.hessian(&p, &v, &lin, &mult, Convexification::FULL, &mut ws);
+                    sqp.fill(&p, &v, &lin, 0.5, &mut ws);
+                    let (x, z) = sqp.solve_qp(&mut ws).expect("QP solves");
+                    assert_eq!(z.len(), ws.layout.rows);
+                    let lay = &ws.layout;
+                    let mut px = vec![0.0; lay.cols];
+                    for j in 0..lay.cols {
+                        for idx in lay.p_csc.colptr[j]..lay.p_csc.colptr[j + 1] {
+                            let i = lay.p_csc.rowval[idx];
+                            px[i] += ws.p_nz[idx] * x[j];
+                            if i != j {
+                                px[j] += ws.p_nz[idx] * x[i];
+                            }
+                        }
+                    }
+                    let f: f64 = (0..lay.cols)
+                        .map(|j| 0.5 * x[j] * px[j] + ws.q[j] * x[j])
+                        .sum();
+                    objective.push(f);
+                }
+                let (c, r) = (objective[0], objective[1]);
+                assert!(
+                    (c - r).abs() <= 1e-6 * c.abs().max(1.0),
+                    "{map}, N = {n}, p = {penalty}: Clarabel {c} vs reduced {r}"
+                );
+            }
+        }
+    }
+
     /// A QP whose data were updated in place gives the same step as a freshly built one.
     #[test]
     fn updated_qp_equals_fresh_qp() {
@@ -1458,29 +1589,11 @@ mod workspace_tests {
         let p = Problem::new(car, pt, Request::stop_to_stop(200.0, 6.0).with_steps(40)).unwrap();
         let sqp = Sqp::new(SqpSettings::default());
         let n = p.n_steps;
-        let seed = crate::planner::feasible_seed(&p);
-        let a = project(&p, &seed).unwrap().speeds_mps;
-        // A second, different iterate.
-        let b: Vec<f64> = a
-            .iter()
-            .enumerate()
-            .map(|(i, v)| if i == 0 || i == n { *v } else { v * 0.97 + 0.2 })
-            .collect();
-        let mult = |lin: &Linearization| Multipliers {
-            branch: (0..n)
-                .map(|s| {
-                    if lin.fwd[s] >= lin.reg[s] {
-                        [1.0, 0.0]
-                    } else {
-                        [0.0, 1.0]
-                    }
-                })
-                .collect(),
-            envelope: vec![[0.0; 4]; n],
-        };
+        let [a, b] = two_iterates(&p);
         let solve = |ws: &mut Workspace, v: &[f64]| {
             let lin = sqp.linearize(&p, v, 0);
-            sqp.hessian(&p, v, &lin, &mult(&lin), Convexification::FULL, ws);
+            let mult = lin.cold_multipliers();
+            sqp.hessian(&p, v, &lin, &mult, Convexification::FULL, ws);
             sqp.fill(&p, v, &lin, 0.5, ws);
             let x = sqp.solve_qp(ws).expect("QP solves").0;
             (x, ws.solver.as_ref().expect("built").solution.obj_val)

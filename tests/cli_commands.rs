@@ -158,6 +158,31 @@ fn bad_input_is_one_line_naming_the_problem() {
     );
 }
 
+/// `--qp-solver reduced` solves the same trip to the same energy (within the spread of
+/// local optima the two QP solvers' paths can end in), says so in the JSON, and an
+/// unknown solver is a one-line error naming the value.
+#[test]
+fn solve_takes_either_qp_solver() {
+    let clarabel: Value = serde_json::from_str(&ok(&with("solve", &["--json"]))).unwrap();
+    let reduced: Value =
+        serde_json::from_str(&ok(&with("solve", &["--json", "--qp-solver", "reduced"]))).unwrap();
+    assert_eq!(clarabel["qp_solver"], "clarabel");
+    assert_eq!(reduced["qp_solver"], "reduced");
+    let (a, b) = (
+        clarabel["optimal_energy_kws"].as_f64().unwrap(),
+        reduced["optimal_energy_kws"].as_f64().unwrap(),
+    );
+    assert!(
+        (a - b).abs() <= 0.01 * a,
+        "Clarabel {a} kWs vs reduced {b} kWs"
+    );
+    assert!(reduced["constraint_violation"].as_f64().unwrap() <= 1e-6);
+    fails_with(
+        &with("solve", &["--qp-solver", "osqp"]),
+        &["--qp-solver", "osqp"],
+    );
+}
+
 #[test]
 fn evaluate_reproduces_the_energy_solve_printed() {
     let dir = tempfile::tempdir().unwrap();

@@ -5,14 +5,26 @@ mod common;
 use common::*;
 use proptest::prelude::*;
 use speed_advisor::planner::Planner;
+use speed_advisor::sqp::{QpSolver, SqpSettings};
 
 fn check(vehicle: &str, map: &str, x: f64, v: f64, n: usize) {
     check_problem(&problem(vehicle, map, x, v, n), vehicle, map, x, v);
 }
 
 fn check_problem(p: &speed_advisor::problem::Problem, vehicle: &str, map: &str, x: f64, v: f64) {
+    check_with(p, vehicle, map, x, v, SqpSettings::default());
+}
+
+fn check_with(
+    p: &speed_advisor::problem::Problem,
+    vehicle: &str,
+    map: &str,
+    x: f64,
+    v: f64,
+    settings: SqpSettings,
+) {
     let p = p.clone();
-    let plan = Planner::default().plan(&p);
+    let plan = Planner::new(settings).plan(&p);
     let r = &plan.result;
     let viol = p.constraint_violation(&r.profile);
     assert!(
@@ -33,6 +45,27 @@ fn every_map_and_vehicle_350m() {
     for v in VEHICLES {
         for m in MAPS {
             check(v, m, 350.0, 7.0, 70);
+        }
+    }
+}
+
+/// The same with the reduced-KKT QP solver.
+#[test]
+fn every_map_and_vehicle_350m_reduced_qp() {
+    let reduced = SqpSettings {
+        qp_solver: QpSolver::Reduced,
+        ..SqpSettings::default()
+    };
+    for v in VEHICLES {
+        for m in MAPS {
+            check_with(
+                &problem(v, m, 350.0, 7.0, 70),
+                v,
+                m,
+                350.0,
+                7.0,
+                reduced.clone(),
+            );
         }
     }
 }

@@ -8,6 +8,7 @@ use clap::Args;
 use serde::Serialize;
 use speed_advisor::planner::Planner;
 use speed_advisor::report;
+use speed_advisor::sqp::{QpSolver, SqpSettings};
 use speed_advisor::study::Comparison;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -32,6 +33,10 @@ pub struct SolveArgs {
     /// Print the result as JSON instead of text.
     #[arg(long)]
     json: bool,
+    /// Solver of the SQP's QPs: `clarabel`, or `reduced` (an interior-point method on the
+    /// reduced KKT system, factored by Clarabel's LDLᵀ; faster, see the README).
+    #[arg(long, value_name = "SOLVER", default_value = "clarabel")]
+    qp_solver: QpSolver,
 }
 
 /// Machine-readable result of `solve --json`.
@@ -51,6 +56,7 @@ struct SolveReport<'a> {
     saving_pct: f64,
     iterations: usize,
     status: &'a str,
+    qp_solver: &'a str,
     start: String,
     solve_time_s: f64,
     kkt_residual: f64,
@@ -67,7 +73,10 @@ struct SolveReport<'a> {
 pub fn run(a: &SolveArgs) -> Result<()> {
     let (case, problem) = build_problem(&a.model, &a.trip)?;
     let cycle = load_cycle(a.cycle.as_deref())?;
-    let mut planner = Planner::default();
+    let mut planner = Planner::new(SqpSettings {
+        qp_solver: a.qp_solver,
+        ..SqpSettings::default()
+    });
     let clock = WallClock::start();
     let cmp = Comparison::compute(problem, &cycle, &mut planner, &clock)
         .with_context(|| format!("cannot build the typical baseline from {}", cycle.name))?;
@@ -101,6 +110,7 @@ pub fn run(a: &SolveArgs) -> Result<()> {
             saving_pct: cmp.saving_pct(),
             iterations: r.iterations,
             status: r.status.as_str(),
+            qp_solver: a.qp_solver.as_str(),
             start: format!("{:?}", cmp.start()),
             solve_time_s: cmp.solve_time.as_secs_f64(),
             kkt_residual: r.kkt_residual,

@@ -1,0 +1,737 @@
+//! A primal-dual interior-point method for the SQP's QPs, on the reduced KKT system.
+//!
+//! # The problem
+//! The QP of one SQP iteration ([`crate::sqp`], "One iteration") has one equality, the
+//! distance of eq. 12, and otherwise only inequalities:
+//!
+//! ```text
+//! min ½xᵀPx + qᵀx   s.t.   a₀ᵀx = b₀,   Gx + s = h,   s ≥ 0
+//! ```
+//!
+//! with `A = [a₀ᵀ; G]` and `b = [b₀; h]` in Clarabel's convention (`Ax + s = b`,
+//! `s ∈ {0} × ℝ₊ᵐ`, dual `z`, stationarity `Px + q + Aᵀz = 0`), so that either solver
+//! can take the same data.
+//!
+//! # One iteration (Mehrotra predictor-corrector)
+//! With residuals `r_d = Px + q + a₀y + Gᵀz`, `r_e = a₀ᵀx − b₀`, `r_p = Gx + s − h`, a
+//! complementarity target `r_c` and `W = Z S⁻¹` (diagonal), the Newton step of the
+//! KKT conditions eliminates `ds` and `dz`:
+//!
+//! ```text
+//! [P + GᵀWG + δI   a₀] [dx]   [−r_d − Gᵀ(W r_p − S⁻¹ r_c)]
+//! [a₀ᵀ            −δ ] [dy] = [−r_e                      ]
+//! dz = W (G dx + r_p) − S⁻¹ r_c,      ds = −r_p − G dx
+//! ```
+//!
+//! The affine step uses `r_c = s∘z`; the combined step
+//! `r_c = s∘z + ds_a∘dz_a − σμ` with `σ = (μ_a/μ)³` (Mehrotra's heuristic).
+//!
+//! # Why the reduced system
+//! Clarabel factors the full KKT matrix `[P + σI, Aᵀ; A, −W⁻¹]`, of order `n + m`
+//! (3 298 at N = 300); here the `m` inequality rows are eliminated first, leaving order
+//! `n + 1` (900 at N = 300). `GᵀWG` has the banded pattern of the steps (each row of `G`
+//! couples the speeds of one step, or of one penalty window), so its sparse LDLᵀ —
+//! Clarabel's QDLDL with AMD ordering, the same factorization Clarabel uses — stays
+//! linear in N. The pattern is fixed by the QP layout: it is analysed once and each
+//! iteration only refactors. The normal equations square the condition number of the
+//! full system; a small static regularization `δ` (and QDLDL's dynamic one) keep the
+//! factorization defined, and each iterate's residuals are recomputed from the data, so
+//! the inexact steps do not bias the solution.
+//!
+//! # Termination
+//! Clarabel's criteria: primal and dual residuals relative to the data's norms and the
+//! duality gap `sᵀz`, absolute or relative to the objective, all below `tol`; after the
+//! iteration limit, the same at `10⁴·tol` counts as solved (Clarabel's `AlmostSolved`).
+//!
+//! # References
+//! Nocedal & Wright, *Numerical Optimization*, 2nd ed., §16.6 (interior-point methods for
+//! QP) and §14.2 (Mehrotra's predictor-corrector); Goulart & Chen, *Clarabel: An
+//! interior-point solver for conic programs with quadratic objectives* (2024).
+
+use clarabel::algebra::CscMatrix;
+use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettingsBuilder};
+use std::collections::HashMap;
+
+/// Static regularization of the reduced KKT matrix (primal block `+δ`, equality `−δ`).
+const DELTA: f64 = 1e-10;
+/// Fraction of the distance to the boundary taken by a combined step.
+const STEP_FRACTION: f64 = 0.99;
+/// Factor on `tol` of the reduced accuracy accepted at the iteration limit.
+const REDUCED_TOL_FACTOR: f64 = 1e4;
+
+/// Why a QP was not solved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum QpError {
+    /// The iteration limit was reached short of even the reduced accuracy.
+    #[error("QP not solved within {iterations} interior-point iterations")]
+    MaxIterations {
+        /// Iterations run.
+        iterations: u32,
+    },
+    /// The factorization failed or an iterate became non-finite.
+    #[error("QP numerical failure after {iterations} interior-point iterations")]
+    Numerical {
+        /// Iterations run.
+        iterations: u32,
+    },
+}
+
+/// A solved QP: primal `x`, dual `z` (Clarabel's convention, `z[0]` the equality's),
+/// and the interior-point iterations it took.
+#[derive(Debug, Clone)]
+pub struct QpSolution {
+    /// Primal solution.
+    pub x: Vec<f64>,
+    /// Dual solution, one per row of `A`.
+    pub z: Vec<f64>,
+    /// Interior-point iterations.
+    pub iterations: u32,
+}
+
+/// One product `w[row]·a[ia]·a[ib]` of `GᵀWG` and the entry of the reduced matrix it
+/// adds to.
+#[derive(Debug, Clone, Copy)]
+struct Product {
+    row: u32,
+    ia: u32,
+    ib: u32,
+    k: u32,
+}
+
+/// The interior-point solver for one fixed sparsity pattern of `P` and `A`; the pattern
+/// is analysed once, and [`ReducedQp::solve`] takes the values.
+pub struct ReducedQp {
+    n: usize,
+    m: usize,
+    a_colptr: Vec<usize>,
+    a_rowval: Vec<usize>,
+    p_colptr: Vec<usize>,
+    p_rowval: Vec<usize>,
+    /// Reduced-matrix entry of each nonzero of `P` (upper triangle).
+    p_to_k: Vec<usize>,
+    /// Reduced-matrix entry of each diagonal `(i, i)`, `i < n`, and of `(n, n)`.
+    diag_k: Vec<usize>,
+    /// `(nonzero of A in row 0, reduced-matrix entry in column n)`.
+    eq: Vec<(usize, usize)>,
+    products: Vec<Product>,
+    all_k: Vec<usize>,
+    kv: Vec<f64>,
+    factor: QDLDLFactorisation<f64>,
+    /// The last iterate within the reduced accuracy, returned if a later one fails.
+    x_ok: Vec<f64>,
+    z_ok: Vec<f64>,
+    // Work vectors.
+    x: Vec<f64>,
+    s: Vec<f64>,
+    z: Vec<f64>,
+    w: Vec<f64>,
+    inv_s: Vec<f64>,
+    rd: Vec<f64>,
+    rp: Vec<f64>,
+    rc: Vec<f64>,
+    ax: Vec<f64>,
+    px: Vec<f64>,
+    atz: Vec<f64>,
+    rhs: Vec<f64>,
+    gdx: Vec<f64>,
+    dz: Vec<f64>,
+    ds: Vec<f64>,
+    t: Vec<f64>,
+}
+
+impl std::fmt::Debug for ReducedQp {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ReducedQp")
+            .field("n", &self.n)
+            .field("m", &self.m)
+            .field("nnz_reduced", &self.kv.len())
+            .field("nnz_l", &self.factor.nnzL())
+            .field("products", &self.products.len())
+            .finish_non_exhaustive()
+    }
+}
+
+impl ReducedQp {
+    /// Analyses the pattern of `p` (upper triangle, `n × n`) and `a` (`m × n`, row 0 the
+    /// equality). Only the patterns are read. `None` if the patterns do not fit or the
+    /// symbolic factorization fails.
+    pub fn new(p: &CscMatrix<f64>, a: &CscMatrix<f64>) -> Option<Self> {
+        let n = a.n;
+        let m = a.m;
+        if p.n != n || p.m != n || m < 2 || n == 0 {
+            return None;
+        }
+        // Rows of A: (column, nonzero index).
+        let mut rows: Vec<Vec<(usize, usize)>> = vec![Vec::new(); m];
+        for j in 0..n {
+            for idx in a.colptr[j]..a.colptr[j + 1] {
+                rows[a.rowval[idx]].push((j, idx));
+            }
+        }
+        // Pattern of the reduced matrix (upper triangle, order n + 1).
+        let mut entries: Vec<(usize, usize)> = (0..=n).map(|i| (i, i)).collect();
+        for j in 0..n {
+            for idx in p.colptr[j]..p.colptr[j + 1] {
+                let i = p.rowval[idx];
+                if i > j {
+                    return None;
+                }
+                entries.push((i, j));
+            }
+        }
+        for row in &rows[1..] {
+            for (u, &(cu, _)) in row.iter().enumerate() {
+                for &(cv, _) in &row[u..] {
+                    entries.push((cu.min(cv), cu.max(cv)));
+                }
+            }
+        }
+        for &(c, _) in &rows[0] {
+            entries.push((c, n));
+        }
+        entries.sort_unstable_by_key(|&(i, j)| (j, i));
+        entries.dedup();
+        let mut colptr = vec![0usize; n + 2];
+        let mut rowval = Vec::with_capacity(entries.len());
+        let mut at: HashMap<(usize, usize), usize> = HashMap::with_capacity(entries.len());
+        for (k, &(i, j)) in entries.iter().enumerate() {
+            colptr[j + 1] += 1;
+            rowval.push(i);
+            at.insert((i, j), k);
+        }
+        for j in 0..=n {
+            colptr[j + 1] += colptr[j];
+        }
+        let nnz = entries.len();
+        let p_to_k = (0..n)
+            .flat_map(|j| (p.colptr[j]..p.colptr[j + 1]).map(move |idx| (p.rowval[idx], j)))
+            .map(|e| at[&e])
+            .collect();
+        let diag_k: Vec<usize> = (0..=n).map(|i| at[&(i, i)]).collect();
+        let eq = rows[0].iter().map(|&(c, idx)| (idx, at[&(c, n)])).collect();
+        let mut products = Vec::new();
+        for (r, row) in rows.iter().enumerate().skip(1) {
+            for (u, &(cu, iu)) in row.iter().enumerate() {
+                for &(cv, iv) in &row[u..] {
+                    products.push(Product {
+                        row: r as u32,
+                        ia: iu as u32,
+                        ib: iv as u32,
+                        k: at[&(cu.min(cv), cu.max(cv))] as u32,
+                    });
+                }
+            }
+        }
+        // A numerically harmless matrix for the analysis: identity on the primal block,
+        // −1 on the equality.
+        let mut kv = vec![0.0; nnz];
+        for &k in &diag_k {
+            kv[k] = 1.0;
+        }
+        let kn = diag_k[n];
+        kv[kn] = -1.0;
+        let kmat = CscMatrix::new(n + 1, n + 1, colptr, rowval, kv.clone());
+        let mut signs = vec![1i8; n + 1];
+        signs[n] = -1;
+        let settings = QDLDLSettingsBuilder::default().Dsigns(signs).build().ok()?;
+        let factor = QDLDLFactorisation::new(&kmat, Some(settings)).ok()?;
+        Some(Self {
+            n,
+            m,
+            a_colptr: a.colptr.clone(),
+            a_rowval: a.rowval.clone(),
+            p_colptr: p.colptr.clone(),
+            p_rowval: p.rowval.clone(),
+            p_to_k,
+            diag_k,
+            eq,
+            products,
+            all_k: (0..nnz).collect(),
+            kv,
+            factor,
+            x_ok: vec![0.0; n],
+            z_ok: vec![0.0; m],
+            x: vec![0.0; n],
+            s: vec![0.0; m],
+            z: vec![0.0; m],
+            w: vec![0.0; m],
+            inv_s: vec![0.0; m],
+            rd: vec![0.0; n],
+            rp: vec![0.0; m],
+            rc: vec![0.0; m],
+            ax: vec![0.0; m],
+            px: vec![0.0; n],
+            atz: vec![0.0; n],
+            rhs: vec![0.0; n + 1],
+            gdx: vec![0.0; m],
+            dz: vec![0.0; m],
+            ds: vec![0.0; m],
+            t: vec![0.0; m],
+        })
+    }
+
+    /// Nonzeros of the reduced matrix's factor L (for tests and diagnostics).
+    pub fn nnz_l(&self) -> usize {
+        self.factor.nnzL()
+    }
+
+    /// Solves the QP with the given values on the analysed patterns: `p_nz` and `a_nz`
+    /// in CSC order, `q` of length n, `b` of length m.
+    pub fn solve(
+        &mut self,
+        p_nz: &[f64],
+        q: &[f64],
+        a_nz: &[f64],
+        b: &[f64],
+        max_iter: u32,
+        tol: f64,
+    ) -> Result<QpSolution, QpError> {
+        let (n, m) = (self.n, self.m);
+        assert_eq!(q.len(), n, "q has the QP's columns");
+        assert_eq!(b.len(), m, "b has the QP's rows");
+        let mi = (m - 1) as f64;
+        let mut ok_at: Option<u32> = None;
+        // A numerical failure returns the last iterate within the reduced accuracy, as
+        // Clarabel's `AlmostSolved` does: near the solution of a degenerate QP (both
+        // branches of eq. 10 active) `W` spans 24 orders of magnitude and the normal
+        // equations lose their last digits.
+        let fail = |me: &Self, ok_at: Option<u32>, iterations: u32| match ok_at {
+            Some(at) => Ok(QpSolution {
+                x: me.x_ok.clone(),
+                z: me.z_ok.clone(),
+                iterations: at,
+            }),
+            None => Err(QpError::Numerical { iterations }),
+        };
+        // Start: the least-squares point with W = I, slacks and duals shifted inside.
+        self.w.fill(1.0);
+        if self.factorize(p_nz, a_nz).is_err() {
+            return Err(QpError::Numerical { iterations: 0 });
+        }
+        self.rp.fill(0.0);
+        self.rp[1..].copy_from_slice(&b[1..]);
+        self.at_times_rp(a_nz);
+        for ((r, &qj), &atz) in self.rhs.iter_mut().zip(q).zip(&self.atz) {
+            *r = -qj + atz;
+        }
+        self.rhs[n] = b[0];
+        self.factor.solve(&mut self.rhs);
+        self.x.copy_from_slice(&self.rhs[..n]);
+        self.a_times(a_nz);
+        for (((s, z), &bi), &ax) in self.s.iter_mut().zip(&mut self.z).zip(b).zip(&self.ax) {
+            *s = bi - ax;
+            *z = -*s;
+        }
+        self.z[0] = self.rhs[n];
+        self.s[0] = 0.0;
+        shift_inside(&mut self.s[1..]);
+        shift_inside(&mut self.z[1..]);
+        let norm_q = inf_norm(q);
+        let norm_b = inf_norm(b);
+        let mut reduced_ok = false;
+        for iteration in 0..=max_iter {
+            // Residuals.
+            self.a_times(a_nz);
+            self.p_times(p_nz);
+            let (mut xpx, mut qx) = (0.0, 0.0);
+            let (mut norm_rd, mut norm_px, mut norm_atz) = (0.0f64, 0.0f64, 0.0f64);
+            for (j, &qj) in q.iter().enumerate() {
+                let (px, atz, xj) = (self.px[j], self.atz[j], self.x[j]);
+                let rd = px + qj + atz;
+                self.rd[j] = rd;
+                xpx += xj * px;
+                qx += qj * xj;
+                norm_rd = norm_rd.max(rd.abs());
+                norm_px = norm_px.max(px.abs());
+                norm_atz = norm_atz.max(atz.abs());
+            }
+            self.rp[0] = self.ax[0] - b[0];
+            let mut bz = b[0] * self.z[0];
+            let (mut gap, mut norm_rp, mut norm_ax, mut norm_s) =
+                (0.0, self.rp[0].abs(), self.ax[0].abs(), 0.0f64);
+            for (i, &bi) in b.iter().enumerate().skip(1) {
+                let (ax, s, z) = (self.ax[i], self.s[i], self.z[i]);
+                let rp = ax + s - bi;
+                self.rp[i] = rp;
+                gap += s * z;
+                bz += bi * z;
+                norm_rp = norm_rp.max(rp.abs());
+                norm_ax = norm_ax.max(ax.abs());
+                norm_s = norm_s.max(s);
+            }
+            if !(gap.is_finite() && xpx.is_finite()) {
+                return fail(self, ok_at, iteration);
+            }
+            let pobj = 0.5 * xpx + qx;
+            let dobj = -0.5 * xpx - bz;
+            let feas_p = norm_rp / (1.0 + norm_b.max(norm_ax).max(norm_s));
+            let feas_d = norm_rd / (1.0 + norm_q.max(norm_px).max(norm_atz));
+            let converged = |tol: f64| {
+                feas_p <= tol
+                    && feas_d <= tol
+                    && (gap <= tol || gap <= tol * pobj.abs().min(dobj.abs()))
+            };
+            if converged(tol) {
+                return Ok(self.solution(iteration));
+            }
+            reduced_ok = converged(REDUCED_TOL_FACTOR * tol);
+            if reduced_ok {
+                self.x_ok.copy_from_slice(&self.x);
+                self.z_ok.copy_from_slice(&self.z);
+                ok_at = Some(iteration);
+            }
+            if iteration == max_iter {
+                break;
+            }
+            let mu = gap / mi;
+            for i in 1..m {
+                self.inv_s[i] = 1.0 / self.s[i];
+                self.w[i] = self.z[i] * self.inv_s[i];
+            }
+            if self.factorize(p_nz, a_nz).is_err() {
+                return fail(self, ok_at, iteration);
+            }
+            // Affine (predictor) step.
+            for i in 1..m {
+                self.rc[i] = self.s[i] * self.z[i];
+            }
+            self.direction(a_nz);
+            let alpha = self.max_step();
+            let mut mu_aff = 0.0;
+            for i in 1..m {
+                mu_aff += (self.s[i] + alpha * self.ds[i]) * (self.z[i] + alpha * self.dz[i]);
+            }
+            mu_aff /= mi;
+            let sigma = (mu_aff / mu).clamp(0.0, 1.0).powi(3);
+            // Combined (corrector) step.
+            for i in 1..m {
+                self.rc[i] = self.s[i] * self.z[i] + self.ds[i] * self.dz[i] - sigma * mu;
+            }
+            let dy = self.direction(a_nz);
+            let alpha = (STEP_FRACTION * self.max_step()).min(1.0);
+            if !(alpha.is_finite() && dy.is_finite() && sigma.is_finite()) {
+                return fail(self, ok_at, iteration);
+            }
+            for j in 0..n {
+                self.x[j] += alpha * self.rhs[j];
+            }
+            self.z[0] += alpha * dy;
+            for i in 1..m {
+                self.s[i] += alpha * self.ds[i];
+                self.z[i] += alpha * self.dz[i];
+            }
+        }
+        if reduced_ok {
+            Ok(self.solution(max_iter))
+        } else {
+            Err(QpError::MaxIterations {
+                iterations: max_iter,
+            })
+        }
+    }
+
+    fn solution(&self, iterations: u32) -> QpSolution {
+        QpSolution {
+            x: self.x.clone(),
+            z: self.z.clone(),
+            iterations,
+        }
+    }
+
+    /// Assembles `[P + GᵀWG + δI, a₀; a₀ᵀ, −δ]` and refactors it.
+    fn factorize(&mut self, p_nz: &[f64], a_nz: &[f64]) -> Result<(), ()> {
+        self.kv.fill(0.0);
+        for (&k, &v) in self.p_to_k.iter().zip(p_nz) {
+            self.kv[k] += v;
+        }
+        for &k in &self.diag_k[..self.n] {
+            self.kv[k] += DELTA;
+        }
+        for pr in &self.products {
+            self.kv[pr.k as usize] +=
+                self.w[pr.row as usize] * a_nz[pr.ia as usize] * a_nz[pr.ib as usize];
+        }
+        for &(idx, k) in &self.eq {
+            self.kv[k] = a_nz[idx];
+        }
+        self.kv[self.diag_k[self.n]] = -DELTA;
+        self.factor.update_values(&self.all_k, &self.kv);
+        self.factor.refactor().map_err(|_| ())
+    }
+
+    /// The Newton direction for the current `rc`: `dx` in `rhs[..n]`, `dz`, `ds`;
+    /// returns `dy`.
+    fn direction(&mut self, a_nz: &[f64]) -> f64 {
+        let (n, m) = (self.n, self.m);
+        self.t[0] = 0.0;
+        for i in 1..m {
+            self.t[i] = self.w[i] * self.rp[i] - self.rc[i] * self.inv_s[i];
+        }
+        // rhs = −r_d − Gᵀt, −r_e.
+        for j in 0..n {
+            let (lo, hi) = (self.a_colptr[j], self.a_colptr[j + 1]);
+            let mut acc = 0.0;
+            for (&r, &v) in self.a_rowval[lo..hi].iter().zip(&a_nz[lo..hi]) {
+                acc += v * self.t[r];
+            }
+            self.rhs[j] = -self.rd[j] - acc;
+        }
+        self.rhs[n] = -self.rp[0];
+        self.factor.solve(&mut self.rhs);
+        self.gdx.fill(0.0);
+        for j in 0..n {
+            let (lo, hi) = (self.a_colptr[j], self.a_colptr[j + 1]);
+            let dxj = self.rhs[j];
+            for (&r, &v) in self.a_rowval[lo..hi].iter().zip(&a_nz[lo..hi]) {
+                self.gdx[r] += v * dxj;
+            }
+        }
+        for i in 1..m {
+            self.dz[i] = self.w[i] * (self.gdx[i] + self.rp[i]) - self.rc[i] * self.inv_s[i];
+            self.ds[i] = -self.rp[i] - self.gdx[i];
+        }
+        self.rhs[n]
+    }
+
+    /// The largest step in (0, 1] along `(ds, dz)` keeping `s, z ≥ 0`; NaN if the
+    /// direction is not finite.
+    fn max_step(&self) -> f64 {
+        let mut alpha: f64 = 1.0;
+        let mut sum = 0.0;
+        for i in 1..self.m {
+            sum += self.ds[i] + self.dz[i];
+            if self.ds[i] < 0.0 {
+                alpha = alpha.min(-self.s[i] / self.ds[i]);
+            }
+            if self.dz[i] < 0.0 {
+                alpha = alpha.min(-self.z[i] / self.dz[i]);
+            }
+        }
+        if sum.is_finite() {
+            alpha
+        } else {
+            f64::NAN
+        }
+    }
+
+    /// `ax ← Ax` and `atz ← Aᵀz` (all rows, `z[0]` the equality's multiplier).
+    fn a_times(&mut self, a_nz: &[f64]) {
+        self.ax.fill(0.0);
+        for j in 0..self.n {
+            let (lo, hi) = (self.a_colptr[j], self.a_colptr[j + 1]);
+            let xj = self.x[j];
+            let mut acc = 0.0;
+            for (&r, &v) in self.a_rowval[lo..hi].iter().zip(&a_nz[lo..hi]) {
+                self.ax[r] += v * xj;
+                acc += v * self.z[r];
+            }
+            self.atz[j] = acc;
+        }
+    }
+
+    /// `atz ← Aᵀrp`, with `rp` holding `[0; h]` (the start's right-hand side).
+    fn at_times_rp(&mut self, a_nz: &[f64]) {
+        for j in 0..self.n {
+            let (lo, hi) = (self.a_colptr[j], self.a_colptr[j + 1]);
+            let mut acc = 0.0;
+            for (&r, &v) in self.a_rowval[lo..hi].iter().zip(&a_nz[lo..hi]) {
+                acc += v * self.rp[r];
+            }
+            self.atz[j] = acc;
+        }
+    }
+
+    /// `px ← Px` from the upper triangle.
+    fn p_times(&mut self, p_nz: &[f64]) {
+        self.px.fill(0.0);
+        for j in 0..self.n {
+            let (lo, hi) = (self.p_colptr[j], self.p_colptr[j + 1]);
+            for (&i, &v) in self.p_rowval[lo..hi].iter().zip(&p_nz[lo..hi]) {
+                self.px[i] += v * self.x[j];
+                if i != j {
+                    self.px[j] += v * self.x[i];
+                }
+            }
+        }
+    }
+}
+
+/// Moves `v` strictly inside the nonnegative orthant: `v + (1 + α)` with `α = −min v`
+/// when `min v ≤ 0` (Clarabel's and CVXOPT's rule).
+fn shift_inside(v: &mut [f64]) {
+    let min = v.iter().copied().fold(f64::INFINITY, f64::min);
+    if min <= 0.0 {
+        let shift = 1.0 - min;
+        for x in v.iter_mut() {
+            *x += shift;
+        }
+    }
+}
+
+fn inf_norm(v: &[f64]) -> f64 {
+    v.iter().fold(0.0, |m, x| m.max(x.abs()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clarabel::solver::{
+        DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+    };
+    use proptest::prelude::*;
+
+    /// CSC from dense column-major entries, keeping the given positions even when zero
+    /// (a fixed pattern whose values change).
+    fn csc(m: usize, n: usize, entries: &[(usize, usize, f64)]) -> CscMatrix<f64> {
+        let mut e = entries.to_vec();
+        e.sort_by_key(|&(i, j, _)| (j, i));
+        let mut colptr = vec![0; n + 1];
+        for &(_, j, _) in &e {
+            colptr[j + 1] += 1;
+        }
+        for j in 0..n {
+            colptr[j + 1] += colptr[j];
+        }
+        CscMatrix::new(
+            m,
+            n,
+            colptr,
+            e.iter().map(|&(i, _, _)| i).collect(),
+            e.iter().map(|&(_, _, v)| v).collect(),
+        )
+    }
+
+    /// min ½(x₁² + x₂²) − x₁ − x₂ s.t. x₁ + x₂ = 1, x₁ ≤ 0.2: x = (0.2, 0.8), and from
+    /// stationarity the equality's multiplier is 0.2 and the bound's 0.6.
+    #[test]
+    fn solves_a_small_qp_by_hand() {
+        let p = csc(2, 2, &[(0, 0, 1.0), (1, 1, 1.0)]);
+        let a = csc(2, 2, &[(0, 0, 1.0), (0, 1, 1.0), (1, 0, 1.0)]);
+        let mut qp = ReducedQp::new(&p, &a).unwrap();
+        let sol = qp
+            .solve(&p.nzval, &[-1.0, -1.0], &a.nzval, &[1.0, 0.2], 50, 1e-10)
+            .unwrap();
+        for (got, want) in sol.x.iter().zip([0.2, 0.8]) {
+            assert!((got - want).abs() < 1e-8, "x {got} vs {want}");
+        }
+        for (got, want) in sol.z.iter().zip([0.2, 0.6]) {
+            assert!((got - want).abs() < 1e-8, "z {got} vs {want}");
+        }
+        assert!(sol.iterations <= 20, "{} iterations", sol.iterations);
+    }
+
+    #[test]
+    fn rejects_a_pattern_that_does_not_fit() {
+        let p = csc(3, 3, &[(0, 0, 1.0)]);
+        let a = csc(2, 2, &[(0, 0, 1.0), (1, 1, 1.0)]);
+        assert!(ReducedQp::new(&p, &a).is_none());
+        // Lower-triangle entries of P are not an upper triangle.
+        let p = csc(2, 2, &[(1, 0, 1.0)]);
+        assert!(ReducedQp::new(&p, &a).is_none());
+    }
+
+    /// A random QP with the SQP's shape: a banded P (diagonal and super-diagonal), one
+    /// dense equality, and rows coupling neighbours, inside a box so that it is bounded
+    /// and `x = x_feas` is feasible.
+    fn random_qp(n: usize, seed: &[f64]) -> (CscMatrix<f64>, Vec<f64>, CscMatrix<f64>, Vec<f64>) {
+        let r = |k: usize| seed[k % seed.len()];
+        let mut pe = Vec::new();
+        for i in 0..n {
+            pe.push((i, i, 0.1 + r(i).abs()));
+            if i + 1 < n {
+                pe.push((i, i + 1, 0.04 * r(i + 7)));
+            }
+        }
+        let q: Vec<f64> = (0..n).map(|i| 3.0 * r(i + 3)).collect();
+        let x_feas: Vec<f64> = (0..n).map(|i| 0.5 * r(i + 11)).collect();
+        let mut ae = Vec::new();
+        let mut b = Vec::new();
+        for j in 0..n {
+            ae.push((0, j, 1.0 + 0.5 * r(j + 5).abs()));
+        }
+        b.push(ae.iter().map(|&(_, j, v)| v * x_feas[j]).sum());
+        let mut row = 1;
+        for j in 0..n {
+            // Box: −1 ≤ x_j ≤ 1.
+            ae.push((row, j, 1.0));
+            b.push(1.0);
+            ae.push((row + 1, j, -1.0));
+            b.push(1.0);
+            row += 2;
+        }
+        for j in 0..n.saturating_sub(1) {
+            // c_j x_j + d_j x_{j+1} ≤ value at x_feas + slack ≥ 0.
+            let (c, d) = (r(j + 13), r(j + 17));
+            ae.push((row, j, c));
+            ae.push((row, j + 1, d));
+            b.push(c * x_feas[j] + d * x_feas[j + 1] + 0.3 * r(j + 19).abs());
+            row += 1;
+        }
+        (csc(n, n, &pe), q, csc(row, n, &ae), b)
+    }
+
+    fn clarabel_objective(
+        p: &CscMatrix<f64>,
+        q: &[f64],
+        a: &CscMatrix<f64>,
+        b: &[f64],
+    ) -> Option<(f64, Vec<f64>)> {
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .tol_gap_abs(1e-10)
+            .tol_gap_rel(1e-10)
+            .tol_feas(1e-10)
+            .build()
+            .unwrap();
+        let cones = [
+            SupportedConeT::ZeroConeT(1),
+            SupportedConeT::NonnegativeConeT(a.m - 1),
+        ];
+        let mut s = DefaultSolver::new(p, q, a, b, &cones, settings).ok()?;
+        s.solve();
+        matches!(s.solution.status, SolverStatus::Solved)
+            .then(|| (s.solution.obj_val, s.solution.x.clone()))
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(200))]
+        /// On random QPs of the SQP's shape the reduced solver reaches Clarabel's optimal
+        /// value, and its solution is feasible.
+        #[test]
+        fn matches_clarabel_on_random_qps(
+            n in 2usize..40,
+            seed in proptest::collection::vec(-1.0f64..1.0, 23),
+        ) {
+            let (p, q, a, b) = random_qp(n, &seed);
+            let (want, _) = clarabel_objective(&p, &q, &a, &b).expect("Clarabel solves");
+            let mut qp = ReducedQp::new(&p, &a).unwrap();
+            let sol = qp.solve(&p.nzval, &q, &a.nzval, &b, 60, 1e-9).unwrap();
+            let x = &sol.x;
+            let mut px = vec![0.0; n];
+            for j in 0..n {
+                for idx in p.colptr[j]..p.colptr[j + 1] {
+                    let i = p.rowval[idx];
+                    px[i] += p.nzval[idx] * x[j];
+                    if i != j {
+                        px[j] += p.nzval[idx] * x[i];
+                    }
+                }
+            }
+            let got: f64 = (0..n).map(|j| 0.5 * x[j] * px[j] + q[j] * x[j]).sum();
+            prop_assert!((got - want).abs() <= 1e-6 * (1.0 + want.abs()), "{got} vs {want}");
+            let mut ax = vec![0.0; a.m];
+            for (j, xj) in x.iter().enumerate() {
+                for idx in a.colptr[j]..a.colptr[j + 1] {
+                    ax[a.rowval[idx]] += a.nzval[idx] * xj;
+                }
+            }
+            prop_assert!((ax[0] - b[0]).abs() <= 1e-7 * (1.0 + b[0].abs()));
+            for i in 1..a.m {
+                prop_assert!(ax[i] <= b[i] + 1e-7, "row {i}: {} > {}", ax[i], b[i]);
+            }
+            for &zi in &sol.z[1..] {
+                prop_assert!(zi >= 0.0);
+            }
+        }
+    }
+}
