@@ -7,7 +7,7 @@
 //!
 //! Run: `cargo bench --bench solve` (criterion; medians in target/criterion).
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, SamplingMode};
 use speed_advisor::map::Powertrain;
 use speed_advisor::planner::{held, Planner};
 use speed_advisor::problem::{Grid, Problem, Request};
@@ -49,8 +49,12 @@ fn shifted(p: &Problem, plan: &speed_advisor::SpeedProfile) -> Problem {
 fn bench(c: &mut Criterion) {
     for n in [100usize, 300] {
         let mut group = c.benchmark_group(format!("N={n}"));
+        // Flat sampling: every sample the same number of iterations (1 for a cold plan),
+        // so 10 samples of a 3 s cold start take 30 s, not the 165 s of criterion's
+        // linear 1, 2, …, 10 iterations.
         group
             .sample_size(10)
+            .sampling_mode(SamplingMode::Flat)
             .warm_up_time(Duration::from_millis(500))
             .measurement_time(Duration::from_secs(3));
         for map in MAPS {

@@ -277,6 +277,10 @@ impl ReducedQp {
 
     /// Solves the QP with the given values on the analysed patterns: `p_nz` and `a_nz`
     /// in CSC order, `q` of length n, `b` of length m.
+    ///
+    /// # Panics
+    /// If a slice's length does not fit the analysed patterns (a caller's bug, not a
+    /// property of the data).
     pub fn solve(
         &mut self,
         p_nz: &[f64],
