@@ -270,11 +270,6 @@ impl ReducedQp {
         })
     }
 
-    /// Nonzeros of the reduced matrix's factor L (for tests and diagnostics).
-    pub fn nnz_l(&self) -> usize {
-        self.factor.nnzL()
-    }
-
     /// Solves the QP with the given values on the analysed patterns: `p_nz` and `a_nz`
     /// in CSC order, `q` of length n, `b` of length m.
     ///
@@ -332,7 +327,6 @@ impl ReducedQp {
         shift_inside(&mut self.z[1..]);
         let norm_q = inf_norm(q);
         let norm_b = inf_norm(b);
-        let mut reduced_ok = false;
         for iteration in 0..=max_iter {
             // Residuals.
             self.a_times(a_nz);
@@ -378,8 +372,7 @@ impl ReducedQp {
             if converged(tol) {
                 return Ok(self.solution(iteration));
             }
-            reduced_ok = converged(REDUCED_TOL_FACTOR * tol);
-            if reduced_ok {
+            if converged(REDUCED_TOL_FACTOR * tol) {
                 self.x_ok.copy_from_slice(&self.x);
                 self.z_ok.copy_from_slice(&self.z);
                 ok_at = Some(iteration);
@@ -425,7 +418,9 @@ impl ReducedQp {
                 self.z[i] += alpha * self.dz[i];
             }
         }
-        if reduced_ok {
+        // The loop ends only at the limit: accepted if that last iterate was within the
+        // reduced accuracy.
+        if ok_at == Some(max_iter) {
             Ok(self.solution(max_iter))
         } else {
             Err(QpError::MaxIterations {
