@@ -164,10 +164,13 @@ pub fn solve(problem: &Problem, settings: &DpSettings) -> Option<DpSolution> {
                 let f = u - o as f64;
                 let row = &mut cur[i * n_x..(i + 1) * n_x];
                 let end = n_x.saturating_sub(o + 1).min(whi);
-                for jx in wlo..end {
-                    let val = cost + vf[jx + o] * (1.0 - f) + vf[jx + o + 1] * f;
-                    if val < row[jx] {
-                        row[jx] = val;
+                // A select rather than a conditional store, so that the loop vectorizes
+                // (a minimum with unconditional stores).
+                if wlo < end {
+                    let (lo_v, hi_v) = (&vf[wlo + o..end + o], &vf[wlo + o + 1..end + o + 1]);
+                    for ((r, &a), &b) in row[wlo..end].iter_mut().zip(lo_v).zip(hi_v) {
+                        let val = cost + a * (1.0 - f) + b * f;
+                        *r = if val < *r { val } else { *r };
                     }
                 }
                 // Landing exactly on the last node (f ≈ 0) is allowed too.
