@@ -269,9 +269,23 @@ impl Planner {
         // their first step can leave the start a step late (a separate local optimum the
         // full polish cannot leave: vehicle 1 / map type 2, 350 m, N = 100 ended 0.8 %
         // above the optimum that IPOPT and this candidate find).
+        //
+        // This path is polished twice: with the Hessian's augmentation, as every other
+        // candidate is, and without it (when it is on). From a raw DP path, a staircase
+        // far above the optimum (vehicle 1 / map type 2 / 350 m, N = 300: 510.8 kWs
+        // against 313.9), the augmentation's terms at the path's many kinks keep the
+        // model pessimistic (actual decrease 1.0–1.4 × the predicted for 20 iterations,
+        // steps 0.05–0.3 m/s inside a 1 m/s trust region), and the two polishes end in
+        // different basins. On the 120 problems of the peer sweep, the unaugmented one
+        // ended lower in 5 (by 0.40–1.62 %) and higher in 2 (0.14 %, 0.70 %).
         if let Some(sol) = dp::solve(problem, &DpSettings::coarse(problem)) {
-            let direct = self.polish_with_clock(problem, &sol.profile, None, Start::Dp, clock);
-            keep(problem, &mut best, direct, &mut iterations);
+            let augment = self.sqp.settings.hessian_augment;
+            for pass in [true, false].into_iter().filter(|&a| a || augment) {
+                self.sqp.settings.hessian_augment = pass && augment;
+                let direct = self.polish_with_clock(problem, &sol.profile, None, Start::Dp, clock);
+                keep(problem, &mut best, direct, &mut iterations);
+            }
+            self.sqp.settings.hessian_augment = augment;
         }
         // And the pulse-and-glide seed of least energy on the problem's grid, where its
         // pulses and glides are exact rather than resampled.
