@@ -39,3 +39,18 @@ fn planner_launches_hard_and_glides_on_a_torque_rising_map() {
     let launch = (plan.profile.speeds_mps[5] - plan.profile.speeds_mps[0]) / (5.0 * p.dt_s);
     assert!(launch > 7.5, "launch {launch:.2} m/s² over the first 0.5 s");
 }
+
+/// Vehicle 1 / map type 2, 350 m at 7 m/s, N = 300: IPOPT from the benchmark's common
+/// guess found 313.89 kWs where the planner ended at 316.05 kWs. Polished from the raw
+/// coarse DP path (510.8 kWs) with the Hessian's augmentation, the SQP crept in steps far
+/// inside its trust region into another basin; the planner now also polishes that path
+/// without the augmentation, and reaches 314.08 kWs.
+#[test]
+fn planner_polishes_the_dp_path_without_the_augmentation_too() {
+    let p = problem("type1", "type2", 350.0, 7.0, 300);
+    let e = Planner::default().plan(&p).result.energy.total_j / 1e3;
+    assert!(
+        e <= 313.891 * 1.001,
+        "planner {e:.3} kWs, IPOPT 313.891 kWs"
+    );
+}
