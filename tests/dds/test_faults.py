@@ -17,7 +17,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 import ros_types as r  # noqa: E402
-from test_node import BINARY, Peer, drive, expect_status  # noqa: E402
+from test_node import BINARY, Peer, drive, expect_status, start_segment  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 
@@ -79,10 +79,10 @@ PEER_PROCESS = textwrap.dedent("""
     while not peer.matched():
         time.sleep(0.05)
     time.sleep(0.3)
+    from test_node import start_segment
     t = {t0}
-    peer.tick(t); peer.send_state(t, 0.0, 0.0); time.sleep(0.05)
-    peer.send_stop(t, {stop_id}, 150.0, 6.0)
-    p = peer.wait_profile(lambda p: p.stop_id == {stop_id} and len(p.speeds_mps) > 0, 10.0)
+    p = peer.first_profile(lambda: start_segment(peer, t, {stop_id}, 150.0, 6.0),
+                           lambda p: p.stop_id == {stop_id} and len(p.speeds_mps) > 0)
     print("PLANNED" if p is not None else "NO PLAN", flush=True)
     while True:
         t += 0.1
@@ -125,11 +125,8 @@ def test_clock_jumps_back_like_a_looping_bag(sim_node):
     over, the same first plan) and the drive arrives on time."""
     peer, proc, _ = sim_node
     t0 = 30_000.0
-    peer.tick(t0)
-    peer.send_state(t0, 0.0, 0.0)
-    time.sleep(0.05)
-    peer.send_stop(t0, 400, 150.0, 6.0)
-    first = peer.wait_profile(lambda p: p.stop_id == 400 and len(p.speeds_mps) > 0, 10.0)
+    first = peer.first_profile(lambda: start_segment(peer, t0, 400, 150.0, 6.0),
+                               lambda p: p.stop_id == 400 and len(p.speeds_mps) > 0)
     assert first is not None
     # Ten seconds of the drive (the vehicle creeps along), then the loop.
     t, odo = t0, 0.0
@@ -172,11 +169,9 @@ def test_burst_of_1khz_vehicle_state(sim_node):
     so every plan stays OPTIMAL or CONVERGING."""
     peer, proc, _ = sim_node
     t0 = 40_000.0
-    peer.tick(t0)
-    peer.send_state(t0, 0.0, 0.0)
-    time.sleep(0.05)
-    peer.send_stop(t0, 500, 2000.0, 10.0)
-    assert peer.wait_profile(lambda p: p.stop_id == 500 and len(p.speeds_mps) > 0, 20.0) is not None
+    assert peer.first_profile(lambda: start_segment(peer, t0, 500, 2000.0, 10.0),
+                              lambda p: p.stop_id == 500 and len(p.speeds_mps) > 0,
+                              timeout=20.0, every=5.0) is not None
     rss0 = rss_kb(proc.pid)
     sent = {}  # stamp (rounded) -> (wall time sent, odometer)
     arrivals = []  # (profile, wall time taken)
@@ -238,10 +233,8 @@ def test_inputs_stop_then_resume():
     try:
         peer = connect(proc, domain)
         now = time.time
-        peer.send_state(now(), 0.0, 0.0)
-        time.sleep(0.05)
-        peer.send_stop(now(), 600, 300.0, 6.0)
-        assert peer.wait_profile(lambda p: p.stop_id == 600 and len(p.speeds_mps) > 0, 10.0) is not None
+        assert peer.first_profile(lambda: start_segment(peer, now(), 600, 300.0, 6.0, tick=False),
+                                  lambda p: p.stop_id == 600 and len(p.speeds_mps) > 0) is not None
         odo = 0.0
         for cycle in range(2):
             for _ in range(15):

@@ -74,6 +74,19 @@ class Peer:
                          avg_speed_mps=avg, speed_limit_mps=20.0)
         )
 
+    def first_profile(self, send, pred, timeout=10.0, every=2.0):
+        """Calls `send()` and waits for a SpeedProfile satisfying `pred`, calling `send()`
+        again every `every` s until one arrives; None after `timeout`. With volatile
+        durability the first samples after a match can be lost (the node's reader may not
+        have matched this writer yet, although this writer has matched the reader), so a
+        segment's first inputs are repeated, as an ADAS stack repeats its stop target."""
+        end = time.monotonic() + timeout
+        while True:
+            send()
+            p = self.wait_profile(pred, max(0.0, min(every, end - time.monotonic())))
+            if p is not None or time.monotonic() >= end:
+                return p
+
     def wait_profile(self, pred, timeout=3.0):
         """Waits for a SpeedProfile satisfying `pred`, returns it (or None)."""
         end = time.monotonic() + timeout
@@ -162,13 +175,19 @@ def solve_energy_kws(distance, avg):
     return j["optimal_energy_kws"]
 
 
+def start_segment(peer: Peer, t: float, stop_id: int, distance: float, avg: float, tick=True):
+    """A segment's first inputs: /clock at t (sim time), the vehicle at rest, the stop."""
+    if tick:
+        peer.tick(t)
+    peer.send_state(t, 0.0, 0.0)
+    time.sleep(0.05)
+    peer.send_stop(t, stop_id, distance, avg)
+
+
 def drive(peer: Peer, t0: float, stop_id: int, distance: float, avg: float):
     sim = Sim(peer, t0)
-    peer.tick(sim.t)
-    peer.send_state(sim.t, 0.0, 0.0)
-    time.sleep(0.05)
-    peer.send_stop(sim.t, stop_id, distance, avg)
-    first = peer.wait_profile(lambda p: p.stop_id == stop_id and len(p.speeds_mps) > 0, timeout=10.0)
+    first = peer.first_profile(lambda: start_segment(peer, sim.t, stop_id, distance, avg),
+                               lambda p: p.stop_id == stop_id and len(p.speeds_mps) > 0)
     assert first is not None, "no first plan"
     sim.plan = first
     statuses = []
@@ -222,7 +241,9 @@ def test_diagnostics(node):
 
 
 def expect_status(peer, t, status, timeout=3.0):
-    p = peer.wait_profile(lambda p: p.status == status and abs(r.secs(p.header.stamp) - t) < 0.15, timeout)
+    """Waits for a profile stamped t with `status` (one, or a tuple of accepted ones)."""
+    ok = status if isinstance(status, tuple) else (status,)
+    p = peer.wait_profile(lambda p: p.status in ok and abs(r.secs(p.header.stamp) - t) < 0.15, timeout)
     assert p is not None, f"no {status} at t = {t}: last {[(q.status, q.detail) for q in peer.profiles[-5:]]}"
     assert all(math.isfinite(x) for x in [p.advised_speed_mps, p.predicted_energy_j, *p.speeds_mps])
     return p
@@ -231,11 +252,9 @@ def expect_status(peer, t, status, timeout=3.0):
 def test_bad_inputs_get_their_status_and_the_node_keeps_serving(node):
     peer, proc = node
     t = 3000.0
-    peer.tick(t)
-    peer.send_state(t, 0.0, 0.0)
-    time.sleep(0.05)
-    peer.send_stop(t, 5, 300.0, 6.0)
-    assert peer.wait_profile(lambda p: p.stop_id == 5 and p.status == "OPTIMAL", 10.0) is not None
+    first = peer.first_profile(lambda: start_segment(peer, t, 5, 300.0, 6.0),
+                               lambda p: p.stop_id == 5 and p.status == "OPTIMAL")
+    assert first is not None
     # NaN speed.
     t += 0.5
     peer.tick(t)
@@ -246,11 +265,12 @@ def test_bad_inputs_get_their_status_and_the_node_keeps_serving(node):
     peer.tick(t)
     peer.send_stop(t, 5, -10.0, 6.0)
     assert "distance_m" in expect_status(peer, t, "INVALID_INPUT").detail
-    # Still serving: a valid state re-plans.
+    # Still serving: a valid state re-plans (CONVERGING when a slow machine cuts the warm
+    # re-plan at warm_time_budget_ms).
     t += 0.5
     peer.tick(t)
     peer.send_state(t, 1.0, 0.3)
-    expect_status(peer, t, "OPTIMAL")
+    expect_status(peer, t, ("OPTIMAL", "CONVERGING"))
     # Stale: no state for 2 s of sim time.
     for k in range(1, 21):
         peer.tick(t + 0.1 * k)

@@ -45,12 +45,17 @@ def test_odometry_input_drives_the_advisor():
                                   pose=r.PoseWithCovariance(pose=r.Pose(position=r.Point(x=x))),
                                   twist=r.TwistWithCovariance(twist=r.Twist(linear=r.Vector3(x=v)))))
 
-        send(10.0, 0.0, 0.0)
-        time.sleep(0.05)
-        stop.write(r.StopTarget(header=r.Header(stamp=r.stamp(10.0)), stop_id=3, distance_m=150.0, avg_speed_mps=6.0, speed_limit_mps=20.0))
+        # The first inputs are repeated every 2 s until a plan arrives: with volatile
+        # durability the first samples after a match can be lost (test_node.Peer.first_profile).
         got = []
         end = time.monotonic() + 10
+        resend = 0.0
         while time.monotonic() < end and not got:
+            if time.monotonic() >= resend:
+                send(10.0, 0.0, 0.0)
+                time.sleep(0.05)
+                stop.write(r.StopTarget(header=r.Header(stamp=r.stamp(10.0)), stop_id=3, distance_m=150.0, avg_speed_mps=6.0, speed_limit_mps=20.0))
+                resend = time.monotonic() + 2.0
             got = [p for p in prof.take(N=10) if p.stop_id == 3 and p.status == "OPTIMAL"]
             time.sleep(0.01)
         assert got, "no plan from Odometry input"
