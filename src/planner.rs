@@ -280,8 +280,9 @@ impl Planner {
         // ended lower in 5 (by 0.40–1.62 %) and higher in 2 (0.14 %, 0.70 %).
         if let Some(sol) = dp::solve(problem, &DpSettings::coarse(problem)) {
             let augment = self.sqp.settings.hessian_augment;
-            for pass in [true, false].into_iter().filter(|&a| a || augment) {
-                self.sqp.settings.hessian_augment = pass && augment;
+            let passes: &[bool] = if augment { &[true, false] } else { &[false] };
+            for &pass in passes {
+                self.sqp.settings.hessian_augment = pass;
                 let direct = self.polish_with_clock(problem, &sol.profile, None, Start::Dp, clock);
                 keep(problem, &mut best, direct, &mut iterations);
             }
