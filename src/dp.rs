@@ -20,6 +20,11 @@ use crate::energy::EnergyModel;
 use crate::problem::Problem;
 use crate::profile::SpeedProfile;
 
+/// Most stages of [`DpSettings::per_step`]. The value function takes
+/// `(K + 1)·(⌈v_max/Δv⌉ + 1)·n_x` doubles: at K = 300, v_max = 20 m/s, Δv = 0.2 m/s and
+/// 800 nodes, 195 MB while the DP runs; longer problems get stages of several steps.
+pub const PER_STEP_MAX_STAGES: usize = 300;
+
 /// DP grid settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DpSettings {
@@ -45,12 +50,26 @@ impl DpSettings {
         }
     }
 
-    /// The fine grid used as the test oracle: one stage per problem step, Δv = 0.2 m/s.
+    /// One stage per problem step (at most [`PER_STEP_MAX_STAGES`]), Δv = 0.2 m/s, 800
+    /// distance nodes: a seed of the planner on problems whose grid is much finer than
+    /// [`DpSettings::coarse`].
+    pub fn per_step(problem: &Problem) -> Self {
+        Self {
+            stages: problem.n_steps.min(PER_STEP_MAX_STAGES),
+            speed_step_mps: 0.2,
+            distance_nodes: 800,
+        }
+    }
+
+    /// The fine grid used as the test oracle: one stage per problem step, Δv = 0.1 m/s,
+    /// 1600 distance nodes — twice as fine in speed and in distance as
+    /// [`DpSettings::per_step`], so that the oracle is never one of the planner's own
+    /// seeds.
     pub fn fine(problem: &Problem) -> Self {
         Self {
             stages: problem.n_steps,
-            speed_step_mps: 0.2,
-            distance_nodes: 800,
+            speed_step_mps: 0.1,
+            distance_nodes: 1600,
         }
     }
 }

@@ -278,16 +278,34 @@ impl Planner {
         // steps 0.05–0.3 m/s inside a 1 m/s trust region), and the two polishes end in
         // different basins. On the 120 problems of the peer sweep, the unaugmented one
         // ended lower in 5 (by 0.40–1.62 %) and higher in 2 (0.14 %, 0.70 %).
-        if let Some(sol) = dp::solve(problem, &DpSettings::coarse(problem)) {
-            let augment = self.sqp.settings.hessian_augment;
-            let passes: &[bool] = if augment { &[true, false] } else { &[false] };
-            for &pass in passes {
-                self.sqp.settings.hessian_augment = pass;
-                let direct = self.polish_with_clock(problem, &sol.profile, None, Start::Dp, clock);
-                keep(problem, &mut best, direct, &mut iterations);
-            }
-            self.sqp.settings.hessian_augment = augment;
+        //
+        // Where the problem's grid is at least three times finer than the coarse DP's
+        // stages (N = 300 in the sweep, long trips at the advisor's 0.5 s), the augmented
+        // pass starts instead from a DP with one stage per step
+        // ([`DpSettings::per_step`]): on the 60 sweep problems at N = 300 it ended lower
+        // than every other candidate in 7 (by 0.37–1.59 %, vehicle 2 / map type 5 at 700
+        // and 2100 m among them), and the coarse path's augmented pass it replaces was
+        // never needed there. At N = 100 (1.4–2.3 steps per coarse stage) it was not
+        // better and lost 0.7 % on vehicle 1 / map type 5 / 210 m, so there the coarse
+        // path keeps both passes.
+        let coarse_dp = DpSettings::coarse(problem);
+        let coarse_sol = dp::solve(problem, &coarse_dp);
+        let augment = self.sqp.settings.hessian_augment;
+        let per_step_sol = (augment && 3 * coarse_dp.stages <= problem.n_steps)
+            .then(|| dp::solve(problem, &DpSettings::per_step(problem)))
+            .flatten();
+        let mut passes = Vec::with_capacity(2);
+        if augment {
+            passes.push((per_step_sol.as_ref().or(coarse_sol.as_ref()), true));
         }
+        passes.push((coarse_sol.as_ref(), false));
+        for (sol, pass) in passes {
+            let Some(sol) = sol else { continue };
+            self.sqp.settings.hessian_augment = pass;
+            let direct = self.polish_with_clock(problem, &sol.profile, None, Start::Dp, clock);
+            keep(problem, &mut best, direct, &mut iterations);
+        }
+        self.sqp.settings.hessian_augment = augment;
         // And the pulse-and-glide seed of least energy on the problem's grid, where its
         // pulses and glides are exact rather than resampled.
         let model = problem.energy_model();
