@@ -64,7 +64,8 @@ impl DpSettings {
     /// The fine grid used as the test oracle: one stage per problem step, Δv = 0.1 m/s,
     /// 1600 distance nodes — twice as fine in speed and in distance as
     /// [`DpSettings::per_step`], so that the oracle is never one of the planner's own
-    /// seeds.
+    /// seeds. Uncapped, for tests and benchmarks only: at N = 300 and v_max = 20 m/s its
+    /// value function holds 775 MB while it runs.
     pub fn fine(problem: &Problem) -> Self {
         Self {
             stages: problem.n_steps,
