@@ -30,6 +30,13 @@ fn seed_settings(problem: &Problem, grid: (f64, f64, f64, usize)) -> DpSettings 
 /// Pulse counts of the cold start's pulse-and-glide seeds ([`Problem::pulse_and_glide`]).
 pub const PULSE_COUNTS: [usize; 10] = [1, 2, 3, 4, 5, 6, 8, 10, 12, 16];
 
+/// Acceleration levels of the soft pulse-and-glide seeds, as fractions of the hardest
+/// launch the limits allow ([`Problem::pulse_and_glide`]); the hard seeds use 1. On maps
+/// whose efficiency peaks at moderate torque the optimum launches softer than the limits:
+/// vehicle 1 / map type 3 / 350 m, N = 300, IPOPT's 405.06 kWs launches at about
+/// 3 m/s² against the 4.6 m/s² of a hard seed.
+pub const SOFT_PULSE_ACCELS: [f64; 2] = [0.65, 0.4];
+
 /// SQP iterations spent on each seed before the best is polished fully.
 pub const SCREEN_ITERATIONS: usize = 15;
 
@@ -171,9 +178,10 @@ impl Planner {
         &mut self.sqp.settings
     }
 
-    /// Cold start: coarse DPs and pulse-and-glide profiles → each screened by the SQP on a
-    /// coarse grid → the best of each family polished on the problem's grid, with two
-    /// seeds polished there directly; the best is kept.
+    /// Cold start: coarse DPs and pulse-and-glide profiles (hard and soft launches) → each
+    /// screened by the SQP on a coarse grid → the best of each of the three families
+    /// polished on the problem's grid, with the DP path and a pulse-and-glide seed
+    /// polished there directly; the best is kept.
     pub fn plan(&mut self, problem: &Problem) -> Plan {
         self.plan_with_clock(problem, &NoClock)
     }
@@ -183,7 +191,8 @@ impl Planner {
     /// The problem is strongly multimodal on realistic maps (pulse-and-glide optima whose
     /// number and place of pulses are combinatorial), and which DP grid seeds the best
     /// basin varies from case to case; so the planner screens one seed per grid of
-    /// [`SEED_GRIDS`] and one per pulse count of [`PULSE_COUNTS`], and keeps the best.
+    /// [`SEED_GRIDS`] and one per pulse count of [`PULSE_COUNTS`] and launch (hard, and
+    /// each of [`SOFT_PULSE_ACCELS`]), and keeps the best.
     pub fn plan_with_clock(&mut self, problem: &Problem, clock: &dyn Stopwatch) -> Plan {
         let t_start = clock.elapsed();
         let mut plan = self.plan_multiseed(problem, clock);
@@ -237,11 +246,14 @@ impl Planner {
                 *best = Some(plan);
             }
         };
-        // Two families of seeds, each screened with a short SQP on the stage grid: the
-        // DPs of SEED_GRIDS, and the pulse-and-glide profiles of PULSE_COUNTS. The best
+        // Three families of seeds, each screened with a short SQP on the stage grid: the
+        // DPs of SEED_GRIDS, the pulse-and-glide profiles of PULSE_COUNTS at the hardest
+        // launch, and the same at the softer launches of SOFT_PULSE_ACCELS. The best
         // screened seed of each family is polished fully on the problem's grid. (One
         // ranking across both let the pulse-and-glide seeds, which screen well, push out
-        // the DP seed that would have won after the full polish.)
+        // the DP seed that would have won after the full polish; the soft seeds, ranked
+        // with the hard ones, pushed out hard winners in 4 of the 120 problems of the
+        // peer sweep, by 0.21–0.49 %, so they are a family of their own.)
         let dp_seeds = SEED_GRIDS
             .iter()
             .filter_map(|&g| dp::solve(stage_problem, &seed_settings(stage_problem, g)))
@@ -249,9 +261,19 @@ impl Planner {
             .collect::<Vec<_>>();
         let pg_seeds = PULSE_COUNTS
             .iter()
-            .filter_map(|&k| stage_problem.pulse_and_glide(k))
+            .filter_map(|&k| stage_problem.pulse_and_glide(k, 1.0))
             .collect::<Vec<_>>();
-        for (family, start) in [(dp_seeds, Start::Dp), (pg_seeds, Start::PulseGlide)] {
+        let soft_seeds = PULSE_COUNTS
+            .iter()
+            .flat_map(|&k| SOFT_PULSE_ACCELS.iter().map(move |&f| (k, f)))
+            .filter_map(|(k, f)| stage_problem.pulse_and_glide(k, f))
+            .collect::<Vec<_>>();
+        let families = [
+            (dp_seeds, Start::Dp),
+            (pg_seeds, Start::PulseGlide),
+            (soft_seeds, Start::PulseGlide),
+        ];
+        for (family, start) in families {
             let mut winner: Option<Plan> = None;
             for seed in &family {
                 let plan = screen.polish_with_clock(stage_problem, seed, None, start, clock);
@@ -311,7 +333,7 @@ impl Planner {
         let model = problem.energy_model();
         let pg = PULSE_COUNTS
             .iter()
-            .filter_map(|&k| problem.pulse_and_glide(k))
+            .filter_map(|&k| problem.pulse_and_glide(k, 1.0))
             .map(|p| (model.evaluate(&p).total_j, p))
             .min_by(|a, b| a.0.total_cmp(&b.0));
         if let Some((_, seed)) = pg {

@@ -652,21 +652,30 @@ impl Problem {
         vb.max(0.0)
     }
 
-    /// A pulse-and-glide profile with `pulses` pulses: from `v_0`, accelerate as hard as
-    /// the limits allow to a peak speed `p`, coast (zero wheel force,
-    /// [`Problem::coast_next`]), and at each of the times `i·T/pulses` (i = 1, …) pulse
-    /// back to `p` as hard as the limits allow; brake as hard as the limits allow to rest
-    /// at the stop. `p` is found by bisection so that the profile covers about `X` (the
-    /// result is a seed, to be projected onto the constraints, not a feasible point).
-    /// `None` when no peak speed covers `X` within 5 %, e.g. a single launch on a long
-    /// segment.
+    /// A pulse-and-glide profile with `pulses` pulses: from `v_0`, accelerate to a peak
+    /// speed `p`, coast (zero wheel force, [`Problem::coast_next`]), and at each of the
+    /// times `i·T/pulses` (i = 1, …) pulse back to `p`; brake as hard as the limits allow
+    /// to rest at the stop. Each accelerating step gains `accel_fraction` of the largest
+    /// speed increase the limits allow from its speed (1: as hard as the limits allow).
+    /// `p` is found by bisection so that the profile covers about `X` (the result is a
+    /// seed, to be projected onto the constraints, not a feasible point). `None` when no
+    /// peak speed covers `X` within 5 %, e.g. a single launch on a long segment, or when
+    /// `accel_fraction` is not in (0, 1].
     ///
     /// On maps whose efficiency rises with torque the optimum is of this shape (the notes
     /// on the problem's multimodality): hard pulses, zero-force glides, their number a
     /// combinatorial choice. A speed-grid DP cannot represent a glide (it alternates small
     /// positive and negative forces), so its seeds can start in the basin of moderate
     /// accelerations.
-    pub fn pulse_and_glide(&self, pulses: usize) -> Option<SpeedProfile> {
+    ///
+    /// On a map whose efficiency peaks at moderate torque (type 3) the best launch is
+    /// softer: vehicle 1 / type 3 / 350 m, N = 300, the one-pulse seed at full
+    /// acceleration (471.9 kWs raw) polishes to 428.6 kWs, at 0.65 of it (407.4 kWs raw)
+    /// to 405.7 kWs, the basin of IPOPT's 405.06 kWs.
+    pub fn pulse_and_glide(&self, pulses: usize, accel_fraction: f64) -> Option<SpeedProfile> {
+        if !(accel_fraction > 0.0 && accel_fraction <= 1.0) {
+            return None;
+        }
         let (n, dt, x) = (self.n_steps, self.dt_s, self.distance_m());
         let pulses = pulses.max(1);
         let at = |peak: f64| {
@@ -681,7 +690,13 @@ impl Problem {
                 }
                 let va = v[k];
                 let vb = if pulsing {
-                    self.max_next(va, dt, Envelope::ALL).min(peak.max(va))
+                    let hard = self.max_next(va, dt, Envelope::ALL);
+                    let step = if accel_fraction == 1.0 {
+                        hard
+                    } else {
+                        va + accel_fraction * (hard - va)
+                    };
+                    step.min(peak.max(va))
                 } else {
                     self.coast_next(va, dt)
                 };
@@ -1228,17 +1243,25 @@ mod tests {
     }
 
     #[test]
-    fn pulse_and_glide_seeds_pulse_at_the_limits_glide_and_cover_the_distance() {
+    fn pulse_and_glide_seeds_pulse_at_the_given_level_glide_and_cover_the_distance() {
         for (vehicle, x, v, n) in [("type1", 210.0, 7.0, 100), ("type2", 2100.0, 10.0, 300)] {
             let p = problem(vehicle, Request::stop_to_stop(x, v).with_steps(n)).unwrap();
             let model = p.energy_model();
             let mut found = 0;
-            for pulses in [1, 2, 4, 8] {
-                let Some(seed) = p.pulse_and_glide(pulses) else {
+            for (pulses, accel) in [1, 2, 4, 8].into_iter().flat_map(|k| [(k, 1.0), (k, 0.5)]) {
+                let Some(seed) = p.pulse_and_glide(pulses, accel) else {
                     continue;
                 };
                 found += 1;
-                let case = format!("{vehicle} {x} m, {pulses} pulses");
+                let case = format!("{vehicle} {x} m, {pulses} pulses at {accel} of the limit");
+                // The launch gains the given fraction of the hardest step the limits allow.
+                let v = &seed.speeds_mps;
+                let hard = p.max_next(v[0], p.dt_s, Envelope::ALL) - v[0];
+                assert!(
+                    (v[1] - v[0] - accel * hard).abs() <= 1e-9 * hard,
+                    "{case}: first step {} of the hardest {hard}",
+                    v[1] - v[0]
+                );
                 assert!(
                     (seed.distance_m() - x).abs() <= 0.05 * x,
                     "{case}: {}",
@@ -1247,7 +1270,9 @@ mod tests {
                 within_limits(&p, &seed, 1e-9).unwrap_or_else(|e| panic!("{case}: {e}"));
                 assert_eq!(seed.speeds_mps[n], 0.0, "{case}");
                 // Most steps glide (zero force); the pulses count as given (each a run of
-                // steps with positive torque), but the final braking may take the last.
+                // steps with positive torque), but the final braking may take the last, and
+                // soft pulses, which take longer, can run into the next (8 pulses at half
+                // the limit on 210 m are 6 runs).
                 let torques: Vec<f64> = seed
                     .speeds_mps
                     .windows(2)
@@ -1260,15 +1285,23 @@ mod tests {
                     .filter(|w| w[0] <= 1e-6 && w[1] > 1e-6)
                     .count()
                     + usize::from(torques[0] > 1e-6);
-                assert!(
-                    runs == pulses || runs + 1 == pulses,
-                    "{case}: {runs} pulses"
-                );
+                let counted = if accel == 1.0 {
+                    runs == pulses || runs + 1 == pulses
+                } else {
+                    (1..=pulses).contains(&runs)
+                };
+                assert!(counted, "{case}: {runs} pulses");
             }
             assert!(found >= 2, "{vehicle} {x} m: {found} seeds");
         }
         // A single launch cannot glide 2100 m at 10 m/s: no seed rather than a wrong one.
         let p = problem("type1", Request::stop_to_stop(2100.0, 10.0).with_steps(300)).unwrap();
-        assert!(p.pulse_and_glide(1).is_none());
+        assert!(p.pulse_and_glide(1, 1.0).is_none());
+        // An acceleration level outside (0, 1] is no seed.
+        let p = problem("type1", Request::stop_to_stop(210.0, 7.0).with_steps(100)).unwrap();
+        for accel in [0.0, -0.5, 1.5, f64::NAN] {
+            assert!(p.pulse_and_glide(2, accel).is_none(), "{accel}");
+        }
+        assert!(p.pulse_and_glide(2, 1.0).is_some());
     }
 }

@@ -54,3 +54,32 @@ fn planner_polishes_the_dp_path_without_the_augmentation_too() {
         "planner {e:.3} kWs, IPOPT 313.891 kWs"
     );
 }
+
+/// Vehicle 1 / map type 3 (efficiency peaking at moderate torque), 350 m at 7 m/s,
+/// N = 300: IPOPT from the benchmark's common guess found 405.06 kWs — one launch to
+/// 9.9 m/s and a single glide to the braking — where the planner ended at 408.37 kWs, with
+/// a lower peak (9.5 m/s) and a second, short pulse after 8.5 s. Every pulse-and-glide
+/// seed launched as hard as the limits allow, and the one-pulse seed polished to
+/// 428.6 kWs; launched at 0.65 of that it polishes into IPOPT's basin. The planner now
+/// also screens softer launches (`SOFT_PULSE_ACCELS`) as a family of their own.
+#[test]
+fn planner_screens_softer_launches_on_a_moderate_torque_map() {
+    let p = problem("type1", "type3", 350.0, 7.0, 300);
+    let plan = Planner::default().plan(&p).result;
+    let e = plan.energy.total_j / 1e3;
+    assert!(
+        e <= 405.060 * 1.001,
+        "planner {e:.3} kWs, IPOPT 405.060 kWs"
+    );
+    // One pulse: after the launch the wheel force never turns positive again.
+    let torques: Vec<f64> = plan.energy.steps.iter().map(|s| s.torque_nm).collect();
+    let launch_end = torques.iter().position(|&t| t <= 1.0).expect("a glide");
+    let later = torques[launch_end..]
+        .iter()
+        .cloned()
+        .fold(f64::MIN, f64::max);
+    assert!(
+        later <= 1.0,
+        "a pulse of {later:.1} N·m after the launch (ends at step {launch_end})"
+    );
+}
