@@ -691,6 +691,9 @@ impl Problem {
                 let va = v[k];
                 let vb = if pulsing {
                     let hard = self.max_next(va, dt, Envelope::ALL);
+                    // At 1 the step is `hard` itself, not `va + (hard − va)`, which can
+                    // differ in the last bit: the hard seeds stay the ones the planner had
+                    // before the soft launches, and so do the plans they win.
                     let step = if accel_fraction == 1.0 {
                         hard
                     } else {
