@@ -210,6 +210,11 @@ impl Vehicle {
 
     /// Speed-independent road load `m·g·(f_r·cos θ + sin θ)` on grade `θ` (rad), N.
     pub fn road_load_n(&self, grade_rad: f64) -> f64 {
+        // The same value without the sine and cosine on a flat road (the default, and
+        // every step of every energy evaluation): cos 0 = 1 and sin 0 = 0 exactly.
+        if grade_rad == 0.0 {
+            return self.mass_kg * self.gravity_mps2 * self.rolling_coefficient;
+        }
         self.mass_kg
             * self.gravity_mps2
             * (self.rolling_coefficient * grade_rad.cos() + grade_rad.sin())
