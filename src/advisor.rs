@@ -114,7 +114,9 @@ pub struct AdvisorConfig {
     pub penalty: TransientPenalty,
     /// SQP iteration limit of a warm re-plan.
     pub warm_max_iterations: usize,
-    /// Wall-time budget of one plan (checked with the injected stopwatch).
+    /// Wall-time budget of one plan (checked with the injected stopwatch); for a new
+    /// segment's cold plan, of the whole multi-seed plan. A plan cut by it is published
+    /// as `CONVERGING`.
     pub time_budget: Option<Duration>,
     /// Wall-time budget of one warm re-plan (the smaller of this and `time_budget`
     /// applies). A re-plan cut by it publishes its best valid iterate as `CONVERGING`,

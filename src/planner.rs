@@ -37,6 +37,11 @@ pub const PULSE_COUNTS: [usize; 10] = [1, 2, 3, 4, 5, 6, 8, 10, 12, 16];
 /// 3 m/s² against the 4.6 m/s² of a hard seed.
 pub const SOFT_PULSE_ACCELS: [f64; 2] = [0.65, 0.4];
 
+/// Relative distance error to which a budgeted cold start bisects its unpolished
+/// pulse-and-glide candidate before moving it onto the distance
+/// ([`Problem::shifted_onto_distance`]).
+const RAW_SEED_DISTANCE_TOL: f64 = 1e-6;
+
 /// SQP iterations spent on each seed before the best is polished fully.
 pub const SCREEN_ITERATIONS: usize = 15;
 
@@ -47,7 +52,26 @@ fn coarse_steps(problem: &Problem) -> usize {
         .min(problem.n_steps)
 }
 use crate::profile::SpeedProfile;
-use crate::sqp::{self, Multipliers, NoClock, Sqp, SqpResult, SqpSettings, StartPoint, Stopwatch};
+use crate::sqp::{
+    self, Multipliers, NoClock, Sqp, SqpResult, SqpSettings, SqpStatus, StartPoint, Stopwatch,
+};
+use std::time::Duration;
+
+/// The end of a cold plan's time budget on the injected stopwatch, if it has one.
+#[derive(Debug, Clone, Copy)]
+struct Deadline(Option<Duration>);
+
+impl Deadline {
+    /// Time left: `None` without a budget, `Some(ZERO)` once it has run out.
+    fn left(self, clock: &dyn Stopwatch) -> Option<Duration> {
+        self.0.map(|at| at.saturating_sub(clock.elapsed()))
+    }
+
+    /// Whether the budget has run out.
+    fn passed(self, clock: &dyn Stopwatch) -> bool {
+        self.left(clock) == Some(Duration::ZERO)
+    }
+}
 
 /// Constraint violation up to which a candidate counts as feasible when the cold start
 /// picks the best (the advisor accepts a plan to the same tolerance).
@@ -188,6 +212,15 @@ impl Planner {
 
     /// [`Planner::plan`] with an injected stopwatch (for solve times and budgets).
     ///
+    /// With a time budget ([`SqpSettings::time_budget`]) the budget is the whole cold
+    /// plan's, not each SQP run's: every seed DP, screen and polish starts only while
+    /// time is left and its SQP gets what is left. The better of the
+    /// accelerate–cruise–brake profile and the pulse-and-glide profiles on the problem's
+    /// grid, unpolished, is the first candidate, so that a plan exists however short the
+    /// budget (the DPs cannot be interrupted: one that has started
+    /// runs to its end). A plan cut short this way has status
+    /// [`SqpStatus::TimeBudget`], whatever the status of the candidate it kept.
+    ///
     /// The problem is strongly multimodal on realistic maps (pulse-and-glide optima whose
     /// number and place of pulses are combinatorial), and which DP grid seeds the best
     /// basin varies from case to case; so the planner screens one seed per grid of
@@ -195,7 +228,10 @@ impl Planner {
     /// each of [`SOFT_PULSE_ACCELS`]), and keeps the best.
     pub fn plan_with_clock(&mut self, problem: &Problem, clock: &dyn Stopwatch) -> Plan {
         let t_start = clock.elapsed();
-        let mut plan = self.plan_multiseed(problem, clock);
+        let budget = self.sqp.settings.time_budget;
+        let deadline = Deadline(budget.map(|b| t_start + b));
+        let mut cut = false;
+        let mut plan = self.plan_multiseed(problem, deadline, &mut cut, clock);
         // With a transient penalty, also continue from the optimum without it: the DP
         // seeds know nothing of the penalty, while the unpenalized optimum is an upper
         // bound `E(v*₀; p)` that a local search from it can only improve.
@@ -204,22 +240,81 @@ impl Planner {
             req.penalty.fraction = 0.0;
             if let Ok(free) = Problem::new(problem.vehicle.clone(), problem.powertrain.clone(), req)
             {
-                let base = self.plan_multiseed(&free, clock);
-                let cont =
-                    self.polish_with_clock(problem, &base.result.profile, None, Start::Dp, clock);
-                let iterations =
-                    plan.result.iterations + base.result.iterations + cont.result.iterations;
-                if better(problem, &cont.result, &plan.result) {
-                    plan = cont;
+                let base = self.plan_multiseed(&free, deadline, &mut cut, clock);
+                let mut iterations = plan.result.iterations + base.result.iterations;
+                if let Some(cont) = self.polish_until(
+                    problem,
+                    &base.result.profile,
+                    Start::Dp,
+                    deadline,
+                    &mut cut,
+                    clock,
+                ) {
+                    iterations += cont.result.iterations;
+                    if better(problem, &cont.result, &plan.result) {
+                        plan = cont;
+                    }
                 }
                 plan.result.iterations = iterations;
             }
+        }
+        self.sqp.settings.time_budget = budget;
+        if cut {
+            plan.result.status = SqpStatus::TimeBudget;
         }
         plan.result.solve_time = clock.elapsed().saturating_sub(t_start);
         plan
     }
 
-    fn plan_multiseed(&mut self, problem: &Problem, clock: &dyn Stopwatch) -> Plan {
+    /// [`Planner::polish_with_clock`] with what is left of `deadline` as the SQP's time
+    /// budget; `None` (and `cut` set) when nothing is left. `cut` is also set when the
+    /// budget stopped the SQP.
+    fn polish_until(
+        &mut self,
+        problem: &Problem,
+        guess: &SpeedProfile,
+        start: Start,
+        deadline: Deadline,
+        cut: &mut bool,
+        clock: &dyn Stopwatch,
+    ) -> Option<Plan> {
+        self.polish_warm_until(problem, guess, None, start, deadline, cut, clock)
+    }
+
+    /// [`Planner::polish_until`] with multipliers.
+    #[allow(clippy::too_many_arguments)]
+    fn polish_warm_until(
+        &mut self,
+        problem: &Problem,
+        guess: &SpeedProfile,
+        multipliers: Option<Multipliers>,
+        start: Start,
+        deadline: Deadline,
+        cut: &mut bool,
+        clock: &dyn Stopwatch,
+    ) -> Option<Plan> {
+        let left = deadline.left(clock);
+        if left == Some(Duration::ZERO) {
+            *cut = true;
+            return None;
+        }
+        if left.is_some() {
+            self.sqp.settings.time_budget = left;
+        }
+        let plan = self.polish_with_clock(problem, guess, multipliers, start, clock);
+        if plan.result.status == SqpStatus::TimeBudget {
+            *cut = true;
+        }
+        Some(plan)
+    }
+
+    fn plan_multiseed(
+        &mut self,
+        problem: &Problem,
+        deadline: Deadline,
+        cut: &mut bool,
+        clock: &dyn Stopwatch,
+    ) -> Plan {
         let t_start = clock.elapsed();
         let coarse_n = coarse_steps(problem);
         let coarse = if coarse_n < problem.n_steps {
@@ -246,6 +341,57 @@ impl Planner {
                 *best = Some(plan);
             }
         };
+        // Under a budget, first the accelerate–cruise–brake profile or the pulse-and-glide
+        // profile of least energy on the problem's grid, as it is (an SQP run with no
+        // time: the start point, evaluated), so that the plan never comes out empty. The
+        // pulse-and-glide peak speeds are bisected only until they cover the distance to
+        // 1 mm per km, then moved onto it exactly; these seeds are tried while time is
+        // left, at least until one profile is within every constraint.
+        let model = problem.energy_model();
+        if deadline.0.is_some() {
+            let tol_m = RAW_SEED_DISTANCE_TOL * problem.distance_m();
+            let mut raw: Option<(f64, SpeedProfile)> = problem
+                .accelerate_cruise_brake()
+                .filter(|p| problem.constraint_violation(p).is_feasible(FEASIBLE_TOL))
+                .map(|p| (model.evaluate(&p).total_j, p));
+            let launches = std::iter::once(1.0).chain(SOFT_PULSE_ACCELS);
+            for (k, f) in PULSE_COUNTS
+                .iter()
+                .flat_map(|&k| launches.clone().map(move |f| (k, f)))
+            {
+                if raw.is_some() && deadline.passed(clock) {
+                    *cut = true;
+                    break;
+                }
+                let Some(p) = problem
+                    .pulse_and_glide_within(k, f, tol_m)
+                    .and_then(|p| problem.shifted_onto_distance(&p))
+                    .filter(|p| problem.constraint_violation(p).is_feasible(FEASIBLE_TOL))
+                else {
+                    continue;
+                };
+                let e = model.evaluate(&p).total_j;
+                if raw.as_ref().is_none_or(|(best, _)| e < *best) {
+                    raw = Some((e, p));
+                }
+            }
+            if let Some((_, seed)) = raw {
+                self.sqp.settings.time_budget = Some(Duration::ZERO);
+                let plan = self.polish_with_clock(problem, &seed, None, Start::PulseGlide, clock);
+                keep(problem, &mut best, plan, &mut iterations);
+                // Then that profile polished, with a quarter of the time left: the seed
+                // DPs and screens take most of a second at N = 300 before the first
+                // full-grid polish, and without this a budget below that kept the
+                // unpolished profile.
+                let share = deadline.left(clock).map(|left| left / 4);
+                if share.is_some_and(|s| !s.is_zero()) {
+                    self.sqp.settings.time_budget = share;
+                    let plan =
+                        self.polish_with_clock(problem, &seed, None, Start::PulseGlide, clock);
+                    keep(problem, &mut best, plan, &mut iterations);
+                }
+            }
+        }
         // Three families of seeds, each screened with a short SQP on the stage grid: the
         // DPs of SEED_GRIDS, the pulse-and-glide profiles of PULSE_COUNTS at the hardest
         // launch, and the same at the softer launches of SOFT_PULSE_ACCELS. The best
@@ -256,34 +402,55 @@ impl Planner {
         // peer sweep, by 0.21–0.49 %, so they are a family of their own.)
         let dp_seeds = SEED_GRIDS
             .iter()
+            .filter(|_| {
+                let passed = deadline.passed(clock);
+                *cut |= passed;
+                !passed
+            })
             .filter_map(|&g| dp::solve(stage_problem, &seed_settings(stage_problem, g)))
             .map(|sol| sol.profile)
             .collect::<Vec<_>>();
-        let pg_seeds = PULSE_COUNTS
-            .iter()
-            .filter_map(|&k| stage_problem.pulse_and_glide(k, 1.0))
-            .collect::<Vec<_>>();
-        let soft_seeds = PULSE_COUNTS
-            .iter()
-            .flat_map(|&k| SOFT_PULSE_ACCELS.iter().map(move |&f| (k, f)))
-            .filter_map(|(k, f)| stage_problem.pulse_and_glide(k, f))
-            .collect::<Vec<_>>();
-        let families = [
-            (dp_seeds, Start::Dp),
-            (pg_seeds, Start::PulseGlide),
-            (soft_seeds, Start::PulseGlide),
+        let pulse_seeds = |accels: &[f64]| {
+            PULSE_COUNTS
+                .iter()
+                .flat_map(|&k| accels.iter().map(move |&f| (k, f)))
+                .filter_map(|(k, f)| stage_problem.pulse_and_glide(k, f))
+                .collect::<Vec<_>>()
+        };
+        let families: [(&dyn Fn() -> Vec<SpeedProfile>, Start); 3] = [
+            (&|| dp_seeds.clone(), Start::Dp),
+            (&|| pulse_seeds(&[1.0]), Start::PulseGlide),
+            (&|| pulse_seeds(&SOFT_PULSE_ACCELS), Start::PulseGlide),
         ];
-        for (family, start) in families {
+        for (make, start) in families {
+            if deadline.passed(clock) {
+                *cut = true;
+                break;
+            }
+            let family = make();
             let mut winner: Option<Plan> = None;
             for seed in &family {
-                let plan = screen.polish_with_clock(stage_problem, seed, None, start, clock);
+                let Some(plan) =
+                    screen.polish_until(stage_problem, seed, start, deadline, cut, clock)
+                else {
+                    break;
+                };
                 keep(stage_problem, &mut winner, plan, &mut iterations);
             }
             if let Some(cand) = winner {
                 let mult = same_grid.then(|| cand.result.multipliers.clone());
-                let full =
-                    self.polish_with_clock(problem, &cand.result.profile, mult, start, clock);
-                keep(problem, &mut best, full, &mut iterations);
+                let full = self.polish_warm_until(
+                    problem,
+                    &cand.result.profile,
+                    mult,
+                    start,
+                    deadline,
+                    cut,
+                    clock,
+                );
+                if let Some(full) = full {
+                    keep(problem, &mut best, full, &mut iterations);
+                }
             }
         }
         // Two more candidates straight on the problem's grid. The coarse DP path resampled
@@ -311,10 +478,19 @@ impl Planner {
         // better and lost 0.7 % on vehicle 1 / map type 5 / 210 m, so there the coarse
         // path keeps both passes.
         let coarse_dp = DpSettings::coarse(problem);
-        let coarse_sol = dp::solve(problem, &coarse_dp);
+        let mut dp_in_time = |settings: &DpSettings| {
+            let passed = deadline.passed(clock);
+            *cut |= passed;
+            if passed {
+                None
+            } else {
+                dp::solve(problem, settings)
+            }
+        };
+        let coarse_sol = dp_in_time(&coarse_dp);
         let augment = self.sqp.settings.hessian_augment;
         let per_step_sol = (augment && 3 * coarse_dp.stages <= problem.n_steps)
-            .then(|| dp::solve(problem, &DpSettings::per_step(problem)))
+            .then(|| dp_in_time(&DpSettings::per_step(problem)))
             .flatten();
         let mut passes = Vec::with_capacity(2);
         if augment {
@@ -324,21 +500,29 @@ impl Planner {
         for (sol, pass) in passes {
             let Some(sol) = sol else { continue };
             self.sqp.settings.hessian_augment = pass;
-            let direct = self.polish_with_clock(problem, &sol.profile, None, Start::Dp, clock);
-            keep(problem, &mut best, direct, &mut iterations);
+            if let Some(direct) =
+                self.polish_until(problem, &sol.profile, Start::Dp, deadline, cut, clock)
+            {
+                keep(problem, &mut best, direct, &mut iterations);
+            }
         }
         self.sqp.settings.hessian_augment = augment;
         // And the pulse-and-glide seed of least energy on the problem's grid, where its
         // pulses and glides are exact rather than resampled.
-        let model = problem.energy_model();
+        let in_time = !deadline.passed(clock);
+        *cut |= !in_time;
         let pg = PULSE_COUNTS
             .iter()
+            .filter(|_| in_time)
             .filter_map(|&k| problem.pulse_and_glide(k, 1.0))
             .map(|p| (model.evaluate(&p).total_j, p))
             .min_by(|a, b| a.0.total_cmp(&b.0));
         if let Some((_, seed)) = pg {
-            let direct = self.polish_with_clock(problem, &seed, None, Start::PulseGlide, clock);
-            keep(problem, &mut best, direct, &mut iterations);
+            if let Some(direct) =
+                self.polish_until(problem, &seed, Start::PulseGlide, deadline, cut, clock)
+            {
+                keep(problem, &mut best, direct, &mut iterations);
+            }
         }
         let mut plan = match best {
             Some(b) => b,

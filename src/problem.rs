@@ -673,6 +673,18 @@ impl Problem {
     /// acceleration (471.9 kWs raw) polishes to 428.6 kWs, at 0.65 of it (407.4 kWs raw)
     /// to 405.7 kWs, the basin of IPOPT's 405.06 kWs.
     pub fn pulse_and_glide(&self, pulses: usize, accel_fraction: f64) -> Option<SpeedProfile> {
+        self.pulse_and_glide_within(pulses, accel_fraction, 0.0)
+    }
+
+    /// [`Problem::pulse_and_glide`] with a bisection that stops once the profile covers
+    /// `X` within `tol_m` (at 0, the same as `pulse_and_glide`: all 60 halvings unless
+    /// the distance comes out exact).
+    pub(crate) fn pulse_and_glide_within(
+        &self,
+        pulses: usize,
+        accel_fraction: f64,
+        tol_m: f64,
+    ) -> Option<SpeedProfile> {
         if !(accel_fraction > 0.0 && accel_fraction <= 1.0) {
             return None;
         }
@@ -718,6 +730,10 @@ impl Problem {
             let err = p.distance_m() - x;
             if best.as_ref().is_none_or(|(e, _)| err.abs() < e.abs()) {
                 best = Some((err, p));
+            }
+            // No later halving can come closer than an exact cover.
+            if err.abs() <= tol_m {
+                break;
             }
             if err < 0.0 {
                 lo = peak;

@@ -110,7 +110,9 @@ pub struct SqpSettings {
     pub qp_max_iter: u32,
     /// The solver of each QP.
     pub qp_solver: QpSolver,
-    /// Wall-time budget; checked between iterations with the injected stopwatch.
+    /// Wall-time budget; checked between iterations with the injected stopwatch. The
+    /// planner's cold start ([`crate::planner::Planner::plan_with_clock`]) spends it on
+    /// the whole plan, its seeds and polishes together.
     pub time_budget: Option<Duration>,
 }
 

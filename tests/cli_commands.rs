@@ -97,6 +97,9 @@ fn solve_prints_energies_and_segments() {
 #[test]
 fn bad_input_is_one_line_naming_the_problem() {
     let base = ["solve", "--distance", "350", "--avg-speed", "7"];
+    let mut no_budget = base.to_vec();
+    no_budget.extend(["--time-budget-ms", "0"]);
+    fails_with(&no_budget, &["--time-budget-ms", "0"]);
     let mut unknown_map = base.to_vec();
     unknown_map.extend(["--map", "type9"]);
     fails_with(&unknown_map, &["type9"]);
@@ -370,4 +373,27 @@ fn bench_solve_prints_the_problem_the_guess_and_our_timed_solutions() {
         &with("bench-solve", &["--shift", "0"]),
         &["--shift 0", "must be > 0"],
     );
+}
+
+/// `solve --time-budget-ms` cuts the cold plan short and says so in the status; the plan
+/// is within every constraint and still saves energy. (That the budget bounds the plan
+/// is checked on a deterministic stopwatch in `tests/time_budget.rs`.)
+#[test]
+fn solve_within_a_time_budget() {
+    let out = ok(&[
+        "solve",
+        "--distance",
+        "350",
+        "--avg-speed",
+        "7",
+        "--steps",
+        "300",
+        "--time-budget-ms",
+        "40",
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["status"], "TimeBudget", "{out}");
+    assert!(v["constraint_violation"].as_f64().unwrap() <= 1e-6, "{out}");
+    assert!(v["saving_pct"].as_f64().unwrap() > 0.0, "{out}");
 }

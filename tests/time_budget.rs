@@ -17,10 +17,16 @@
 //!
 //! Fixed by repairing the warm start onto the envelope before the SQP (`advisor`): every
 //! re-plan of the sequence must now be valid and none a fallback.
+//!
+//! A budget is also the whole cold plan's, not each of its SQP runs' (the multi-seed
+//! cold start makes about forty): the planner's tests below.
 
+mod common;
+use common::problem;
 use speed_advisor::advisor::{AdviceStatus, Advisor, AdvisorConfig, StopTarget, VehicleState};
 use speed_advisor::map::Powertrain;
-use speed_advisor::sqp::Stopwatch;
+use speed_advisor::planner::{Planner, FEASIBLE_TOL};
+use speed_advisor::sqp::{SqpSettings, SqpStatus, Stopwatch};
 use speed_advisor::Vehicle;
 use std::cell::Cell;
 use std::time::Duration;
@@ -81,4 +87,89 @@ fn a_budget_cut_re_plan_stays_valid_when_the_vehicle_does_not_follow() {
         .filter(|(_, s, _)| !matches!(s, AdviceStatus::Optimal | AdviceStatus::Converging))
         .collect();
     assert!(bad.is_empty(), "{bad:?}");
+}
+
+/// A planner whose budget is `budget`.
+fn budgeted(budget: Duration) -> Planner {
+    Planner::new(SqpSettings {
+        time_budget: Some(budget),
+        ..SqpSettings::default()
+    })
+}
+
+/// The budget bounds the whole cold plan: on a stopwatch that advances 1 ms at every
+/// reading, a 40 ms budget ends the plan within a few readings of it (the SQP checks it
+/// once per iteration; each of the plan's forty-odd SQP runs had it to itself before).
+/// What comes out is within every constraint and says that it was cut short.
+#[test]
+fn a_budget_bounds_the_whole_cold_plan() {
+    let p = problem("type1", "type3", 350.0, 7.0, 100);
+    let step = Duration::from_millis(1);
+    let free = Planner::default().plan_with_clock(&p, &Ticks(Cell::new(Duration::ZERO), step));
+    let budget = Duration::from_millis(40);
+    let plan = budgeted(budget).plan_with_clock(&p, &Ticks(Cell::new(Duration::ZERO), step));
+    assert!(
+        plan.result.iterations < free.result.iterations / 4,
+        "{} SQP iterations against {} without a budget",
+        plan.result.iterations,
+        free.result.iterations
+    );
+    assert!(
+        plan.result.solve_time <= budget + 10 * step,
+        "{:?}",
+        plan.result.solve_time
+    );
+    assert_eq!(plan.result.status, SqpStatus::TimeBudget);
+    let violation = p.constraint_violation(&plan.result.profile).max();
+    assert!(violation <= FEASIBLE_TOL, "violation {violation:e}");
+    assert!(plan.result.energy.total_j >= free.result.energy.total_j * (1.0 - 1e-9));
+}
+
+/// However short the budget, a plan comes out: the better of the accelerate–cruise–brake
+/// profile and the unpolished pulse-and-glide profiles tried, within every constraint.
+#[test]
+fn the_shortest_budget_still_gives_a_feasible_plan() {
+    for (map, x) in [("type3", 350.0), ("type5", 2100.0), ("constant", 700.0)] {
+        let p = problem("type2", map, x, 7.0, 300);
+        let plan = budgeted(Duration::from_nanos(1)).plan_with_clock(
+            &p,
+            &Ticks(Cell::new(Duration::ZERO), Duration::from_millis(1)),
+        );
+        assert_eq!(plan.result.status, SqpStatus::TimeBudget, "{map}");
+        let violation = p.constraint_violation(&plan.result.profile).max();
+        assert!(violation <= FEASIBLE_TOL, "{map}: violation {violation:e}");
+        let acb = p.accelerate_cruise_brake().expect("a cruise profile");
+        let e_acb = p.energy_model().evaluate(&acb).total_j;
+        assert!(
+            plan.result.energy.total_j <= e_acb,
+            "{map}: {} J > accelerate-cruise-brake {e_acb} J",
+            plan.result.energy.total_j
+        );
+    }
+}
+
+/// A budget that does not run out loses nothing: every candidate of the plan without
+/// a budget is still polished in full (and the budget's own first candidates, the best
+/// unpolished profile and its polish, can only add to them). To 10⁻⁹: the budget's
+/// candidates are solved first in the same QP workspace, which moves the last digits
+/// of the later polishes (measured: 2·10⁻¹¹ relative on vehicle 1 / map type 2).
+#[test]
+fn a_budget_that_does_not_run_out_loses_nothing() {
+    for (veh, map) in [
+        ("type1", "type2"),
+        ("type2", "type5"),
+        ("type1", "loss-leaf"),
+    ] {
+        let p = problem(veh, map, 350.0, 7.0, 60);
+        let clock = || Ticks(Cell::new(Duration::ZERO), Duration::from_micros(1));
+        let free = Planner::default().plan_with_clock(&p, &clock());
+        let plan = budgeted(Duration::from_secs(3600)).plan_with_clock(&p, &clock());
+        assert_ne!(plan.result.status, SqpStatus::TimeBudget, "{veh}/{map}");
+        assert!(
+            plan.result.energy.total_j <= free.result.energy.total_j * (1.0 + 1e-9),
+            "{veh}/{map}: {} J with the budget, {} J without",
+            plan.result.energy.total_j,
+            free.result.energy.total_j
+        );
+    }
 }

@@ -3,7 +3,7 @@
 use super::{
     build_problem, emit, load_cycle, write_file, EnergySummary, ModelArgs, TripArgs, WallClock,
 };
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use clap::Args;
 use serde::Serialize;
 use speed_advisor::planner::Planner;
@@ -12,6 +12,7 @@ use speed_advisor::sqp::{QpSolver, SqpSettings};
 use speed_advisor::study::Comparison;
 use std::fmt::Write as _;
 use std::path::PathBuf;
+use std::time::Duration;
 
 #[derive(Debug, Args)]
 pub struct SolveArgs {
@@ -37,6 +38,10 @@ pub struct SolveArgs {
     /// reduced KKT system, factored by Clarabel's LDLᵀ; faster, see the README).
     #[arg(long, value_name = "SOLVER", default_value = "clarabel")]
     qp_solver: QpSolver,
+    /// Wall-time budget of the whole cold plan, ms: the seeds and polishes that do not fit
+    /// are left out and the best plan found in time is kept (status `TimeBudget`).
+    #[arg(long, value_name = "MS")]
+    time_budget_ms: Option<f64>,
 }
 
 /// Machine-readable result of `solve --json`.
@@ -73,8 +78,15 @@ struct SolveReport<'a> {
 pub fn run(a: &SolveArgs) -> Result<()> {
     let (case, problem) = build_problem(&a.model, &a.trip)?;
     let cycle = load_cycle(a.cycle.as_deref())?;
+    let time_budget = match a.time_budget_ms {
+        Some(ms) if !(ms.is_finite() && ms > 0.0) => {
+            bail!("--time-budget-ms {ms} is invalid: must be a finite number of ms > 0")
+        }
+        ms => ms.map(|ms| Duration::from_secs_f64(ms / 1e3)),
+    };
     let mut planner = Planner::new(SqpSettings {
         qp_solver: a.qp_solver,
+        time_budget,
         ..SqpSettings::default()
     });
     let clock = WallClock::start();
