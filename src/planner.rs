@@ -37,6 +37,50 @@ pub const PULSE_COUNTS: [usize; 10] = [1, 2, 3, 4, 5, 6, 8, 10, 12, 16];
 /// 3 m/s² against the 4.6 m/s² of a hard seed.
 pub const SOFT_PULSE_ACCELS: [f64; 2] = [0.65, 0.4];
 
+/// The first candidate of a cold start under a budget (`None` without one): the better
+/// of the accelerate–cruise–brake profile and the pulse-and-glide profiles on the
+/// problem's grid, unpolished, each within every constraint. The pulse-and-glide peak
+/// speeds are bisected only until they cover the distance to [`RAW_SEED_DISTANCE_TOL`],
+/// then moved onto it exactly ([`Problem::shifted_onto_distance`]); they are tried while
+/// time is left (`cut` set when it runs out first), and at least until one profile is in.
+fn raw_candidate(
+    problem: &Problem,
+    deadline: Deadline,
+    cut: &mut bool,
+    clock: &dyn Stopwatch,
+) -> Option<(SpeedProfile, Start)> {
+    deadline.0?;
+    let model = problem.energy_model();
+    let feasible = |p: &SpeedProfile| problem.constraint_violation(p).is_feasible(FEASIBLE_TOL);
+    let mut raw: Option<(f64, SpeedProfile, Start)> = problem
+        .accelerate_cruise_brake()
+        .filter(feasible)
+        .map(|p| (model.evaluate(&p).total_j, p, Start::Fallback));
+    let tol_m = RAW_SEED_DISTANCE_TOL * problem.distance_m();
+    let launches = std::iter::once(1.0).chain(SOFT_PULSE_ACCELS);
+    for (k, f) in PULSE_COUNTS
+        .iter()
+        .flat_map(|&k| launches.clone().map(move |f| (k, f)))
+    {
+        if raw.is_some() && deadline.passed(clock) {
+            *cut = true;
+            break;
+        }
+        let Some(p) = problem
+            .pulse_and_glide_within(k, f, tol_m)
+            .and_then(|p| problem.shifted_onto_distance(&p))
+            .filter(feasible)
+        else {
+            continue;
+        };
+        let e = model.evaluate(&p).total_j;
+        if raw.as_ref().is_none_or(|(best, _, _)| e < *best) {
+            raw = Some((e, p, Start::PulseGlide));
+        }
+    }
+    raw.map(|(_, p, start)| (p, start))
+}
+
 /// Relative distance error to which a budgeted cold start bisects its unpolished
 /// pulse-and-glide candidate before moving it onto the distance
 /// ([`Problem::shifted_onto_distance`]).
@@ -101,7 +145,10 @@ pub enum Start {
     PulseGlide,
     /// A given guess (warm start).
     Warm,
-    /// The fastest feasible profile scaled down (used when the DP finds no path).
+    /// A feasible profile that needs no seed ([`feasible_seed`]: the request's
+    /// accelerate–cruise–brake profile, or the fastest profile blended with the slowest):
+    /// used when no seed gives a plan, and unpolished as a budgeted cold start's first
+    /// candidate.
     Fallback,
 }
 
@@ -341,55 +388,22 @@ impl Planner {
                 *best = Some(plan);
             }
         };
-        // Under a budget, first the accelerate–cruise–brake profile or the pulse-and-glide
-        // profile of least energy on the problem's grid, as it is (an SQP run with no
-        // time: the start point, evaluated), so that the plan never comes out empty. The
-        // pulse-and-glide peak speeds are bisected only until they cover the distance to
-        // 1 mm per km, then moved onto it exactly; these seeds are tried while time is
-        // left, at least until one profile is within every constraint.
+        // Under a budget, first the best unpolished profile ([`raw_candidate`]), as it is
+        // (an SQP run with no time: the start point, evaluated), so that the plan never
+        // comes out empty; then that profile polished, with a quarter of the time left:
+        // the seed DPs and screens take most of a second at N = 300 before the first
+        // full-grid polish, and without this a budget below that kept the unpolished
+        // profile.
         let model = problem.energy_model();
-        if deadline.0.is_some() {
-            let tol_m = RAW_SEED_DISTANCE_TOL * problem.distance_m();
-            let mut raw: Option<(f64, SpeedProfile)> = problem
-                .accelerate_cruise_brake()
-                .filter(|p| problem.constraint_violation(p).is_feasible(FEASIBLE_TOL))
-                .map(|p| (model.evaluate(&p).total_j, p));
-            let launches = std::iter::once(1.0).chain(SOFT_PULSE_ACCELS);
-            for (k, f) in PULSE_COUNTS
-                .iter()
-                .flat_map(|&k| launches.clone().map(move |f| (k, f)))
-            {
-                if raw.is_some() && deadline.passed(clock) {
-                    *cut = true;
-                    break;
-                }
-                let Some(p) = problem
-                    .pulse_and_glide_within(k, f, tol_m)
-                    .and_then(|p| problem.shifted_onto_distance(&p))
-                    .filter(|p| problem.constraint_violation(p).is_feasible(FEASIBLE_TOL))
-                else {
-                    continue;
-                };
-                let e = model.evaluate(&p).total_j;
-                if raw.as_ref().is_none_or(|(best, _)| e < *best) {
-                    raw = Some((e, p));
-                }
-            }
-            if let Some((_, seed)) = raw {
-                self.sqp.settings.time_budget = Some(Duration::ZERO);
-                let plan = self.polish_with_clock(problem, &seed, None, Start::PulseGlide, clock);
+        if let Some((seed, start)) = raw_candidate(problem, deadline, cut, clock) {
+            self.sqp.settings.time_budget = Some(Duration::ZERO);
+            let plan = self.polish_with_clock(problem, &seed, None, start, clock);
+            keep(problem, &mut best, plan, &mut iterations);
+            let share = deadline.left(clock).map(|left| left / 4);
+            if share.is_some_and(|s| !s.is_zero()) {
+                self.sqp.settings.time_budget = share;
+                let plan = self.polish_with_clock(problem, &seed, None, start, clock);
                 keep(problem, &mut best, plan, &mut iterations);
-                // Then that profile polished, with a quarter of the time left: the seed
-                // DPs and screens take most of a second at N = 300 before the first
-                // full-grid polish, and without this a budget below that kept the
-                // unpolished profile.
-                let share = deadline.left(clock).map(|left| left / 4);
-                if share.is_some_and(|s| !s.is_zero()) {
-                    self.sqp.settings.time_budget = share;
-                    let plan =
-                        self.polish_with_clock(problem, &seed, None, Start::PulseGlide, clock);
-                    keep(problem, &mut best, plan, &mut iterations);
-                }
             }
         }
         // Three families of seeds, each screened with a short SQP on the stage grid: the
