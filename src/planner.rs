@@ -115,6 +115,13 @@ impl Deadline {
     fn passed(self, clock: &dyn Stopwatch) -> bool {
         self.left(clock) == Some(Duration::ZERO)
     }
+
+    /// [`Deadline::passed`], also setting `cut` when it has (a step is left out).
+    fn skips(self, clock: &dyn Stopwatch, cut: &mut bool) -> bool {
+        let passed = self.passed(clock);
+        *cut |= passed;
+        passed
+    }
 }
 
 /// Constraint violation up to which a candidate counts as feasible when the cold start
@@ -416,11 +423,7 @@ impl Planner {
         // peer sweep, by 0.21–0.49 %, so they are a family of their own.)
         let dp_seeds = SEED_GRIDS
             .iter()
-            .filter(|_| {
-                let passed = deadline.passed(clock);
-                *cut |= passed;
-                !passed
-            })
+            .filter(|_| !deadline.skips(clock, cut))
             .filter_map(|&g| dp::solve(stage_problem, &seed_settings(stage_problem, g)))
             .map(|sol| sol.profile)
             .collect::<Vec<_>>();
@@ -431,17 +434,17 @@ impl Planner {
                 .filter_map(|(k, f)| stage_problem.pulse_and_glide(k, f))
                 .collect::<Vec<_>>()
         };
-        let families: [(&dyn Fn() -> Vec<SpeedProfile>, Start); 3] = [
-            (&|| dp_seeds.clone(), Start::Dp),
-            (&|| pulse_seeds(&[1.0]), Start::PulseGlide),
-            (&|| pulse_seeds(&SOFT_PULSE_ACCELS), Start::PulseGlide),
+        // The pulse-and-glide families are built only when their turn comes in time.
+        let families = [
+            (Some(dp_seeds), &[] as &[f64], Start::Dp),
+            (None, &[1.0], Start::PulseGlide),
+            (None, &SOFT_PULSE_ACCELS, Start::PulseGlide),
         ];
-        for (make, start) in families {
-            if deadline.passed(clock) {
-                *cut = true;
+        for (seeds, accels, start) in families {
+            if deadline.skips(clock, cut) {
                 break;
             }
-            let family = make();
+            let family = seeds.unwrap_or_else(|| pulse_seeds(accels));
             let mut winner: Option<Plan> = None;
             for seed in &family {
                 let Some(plan) =
@@ -493,13 +496,9 @@ impl Planner {
         // path keeps both passes.
         let coarse_dp = DpSettings::coarse(problem);
         let mut dp_in_time = |settings: &DpSettings| {
-            let passed = deadline.passed(clock);
-            *cut |= passed;
-            if passed {
-                None
-            } else {
-                dp::solve(problem, settings)
-            }
+            (!deadline.skips(clock, cut))
+                .then(|| dp::solve(problem, settings))
+                .flatten()
         };
         let coarse_sol = dp_in_time(&coarse_dp);
         let augment = self.sqp.settings.hessian_augment;
@@ -523,8 +522,7 @@ impl Planner {
         self.sqp.settings.hessian_augment = augment;
         // And the pulse-and-glide seed of least energy on the problem's grid, where its
         // pulses and glides are exact rather than resampled.
-        let in_time = !deadline.passed(clock);
-        *cut |= !in_time;
+        let in_time = !deadline.skips(clock, cut);
         let pg = PULSE_COUNTS
             .iter()
             .filter(|_| in_time)
