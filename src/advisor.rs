@@ -492,7 +492,7 @@ struct Published {
 enum Outcome {
     /// The SQP's plan (or a fallback in its place, with the SQP's iterations and time):
     /// the reference of the next warm start and hold.
-    Solved(SqpResult),
+    Solved(Box<SqpResult>),
     /// The last solved plan's tail, held without a solve.
     Held {
         profile: SpeedProfile,
@@ -1178,7 +1178,7 @@ impl Advisor {
             Published {
                 status,
                 detail,
-                plan: Outcome::Solved(chosen),
+                plan: Outcome::Solved(Box::new(chosen)),
             },
         )
     }
@@ -1245,7 +1245,7 @@ impl Advisor {
         if let Some(seg) = self.segment.as_mut() {
             if let Outcome::Solved(r) = plan {
                 seg.holdable = (status == AdviceStatus::Optimal).then_some(seg.speed_limit_mps);
-                seg.last = Some((r, now_s));
+                seg.last = Some((*r, now_s));
             }
             seg.last_plan_s = now_s;
         }

@@ -296,6 +296,7 @@ impl Planner {
             {
                 let base = self.plan_multiseed(&free, deadline, &mut cut, clock);
                 let mut iterations = plan.result.iterations + base.result.iterations;
+                let mut qp_iterations = plan.result.qp_iterations + base.result.qp_iterations;
                 if let Some(cont) = self.polish_until(
                     problem,
                     &base.result.profile,
@@ -305,11 +306,13 @@ impl Planner {
                     clock,
                 ) {
                     iterations += cont.result.iterations;
+                    qp_iterations += cont.result.qp_iterations;
                     if better(problem, &cont.result, &plan.result) {
                         plan = cont;
                     }
                 }
                 plan.result.iterations = iterations;
+                plan.result.qp_iterations = qp_iterations;
             }
         }
         self.sqp.settings.time_budget = budget;
@@ -384,17 +387,20 @@ impl Planner {
             max_iter: SCREEN_ITERATIONS,
             ..self.sqp.settings.clone()
         });
-        let mut iterations = 0;
+        // SQP and interior-point iterations of every run.
+        let mut iterations = (0, 0);
         let mut best: Option<Plan> = None;
-        let keep = |p: &Problem, best: &mut Option<Plan>, plan: Plan, iterations: &mut usize| {
-            *iterations += plan.result.iterations;
-            if best
-                .as_ref()
-                .is_none_or(|b| better(p, &plan.result, &b.result))
-            {
-                *best = Some(plan);
-            }
-        };
+        let keep =
+            |p: &Problem, best: &mut Option<Plan>, plan: Plan, iterations: &mut (usize, usize)| {
+                iterations.0 += plan.result.iterations;
+                iterations.1 += plan.result.qp_iterations;
+                if best
+                    .as_ref()
+                    .is_none_or(|b| better(p, &plan.result, &b.result))
+                {
+                    *best = Some(plan);
+                }
+            };
         // Under a budget, first the best unpolished profile ([`raw_candidate`]), as it is
         // (an SQP run with no time: the start point, evaluated), so that the plan never
         // comes out empty; then that profile polished, with a quarter of the time left:
@@ -546,11 +552,12 @@ impl Planner {
                     Start::Fallback,
                     clock,
                 );
-                iterations += plan.result.iterations;
+                iterations.0 += plan.result.iterations;
+                iterations.1 += plan.result.qp_iterations;
                 plan
             }
         };
-        plan.result.iterations = iterations;
+        (plan.result.iterations, plan.result.qp_iterations) = iterations;
         plan.result.solve_time = clock.elapsed().saturating_sub(t_start);
         plan
     }

@@ -38,6 +38,19 @@
 //! factorization defined, and each iterate's residuals are recomputed from the data, so
 //! the inexact steps do not bias the solution.
 //!
+//! # Warm start
+//! The SQP's successive QPs differ only by the point of linearization and the trust
+//! region, so [`Start::Previous`] starts from the last solved QP's `x` and `z`: the
+//! slacks are recomputed for the new data, `s = h − Gx`, and slacks and duals are raised
+//! to at least [`WARM_FLOOR`] so the iterate is strictly inside. (Keeping the step part
+//! of `x`, not zeroing it, needed fewer iterations; so did this floor against 10⁻² and
+//! 10⁻⁴, and against moving only the smaller of each `sᵢ, zᵢ` to a target `sᵢzᵢ`.) A
+//! re-plan's first QP can start the same way from the plan before, its iterate shifted
+//! onto the new layout ([`ReducedQp::load_start`]). A warm start near a degenerate
+//! solution can stall (60 iterations on the constant map, where both branches of
+//! eq. 10 are active); one that has not converged in [`WARM_MAX_ITER`] iterations is
+//! retried from the cold start.
+//!
 //! # Termination
 //! Clarabel's criteria: primal and dual residuals relative to the data's norms and the
 //! duality gap `sᵀz`, absolute or relative to the objective, all below `tol`; after the
@@ -50,7 +63,6 @@
 
 use clarabel::algebra::CscMatrix;
 use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettingsBuilder};
-use std::collections::HashMap;
 
 /// Static regularization of the reduced KKT matrix (primal block `+δ`, equality `−δ`).
 const DELTA: f64 = 1e-10;
@@ -58,6 +70,23 @@ const DELTA: f64 = 1e-10;
 const STEP_FRACTION: f64 = 0.99;
 /// Factor on `tol` of the reduced accuracy accepted at the iteration limit.
 const REDUCED_TOL_FACTOR: f64 = 1e4;
+
+/// Smallest slack and dual of a warm start ([`Start::Previous`]), in the QP's units.
+pub const WARM_FLOOR: f64 = 1e-3;
+
+/// Where [`ReducedQp::solve`] starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Start {
+    /// The least-squares point with `W = I`, slacks and duals shifted inside (Clarabel's
+    /// start).
+    Cold,
+    /// The last solved QP's primal and dual, its slacks recomputed for the new data
+    /// (module docs, "Warm start"); `Cold` when the last solve failed or there was none.
+    Previous,
+}
+
+/// Iteration limit of a warm start before it is given up for the cold start.
+pub const WARM_MAX_ITER: u32 = 30;
 
 /// Why a QP was not solved.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
@@ -74,6 +103,15 @@ pub enum QpError {
         /// Iterations run.
         iterations: u32,
     },
+}
+
+impl QpError {
+    /// Interior-point iterations run before the failure.
+    pub fn iterations(&self) -> u32 {
+        match *self {
+            QpError::MaxIterations { iterations } | QpError::Numerical { iterations } => iterations,
+        }
+    }
 }
 
 /// A solved QP: primal `x`, dual `z` (Clarabel's convention, `z[0]` the equality's),
@@ -120,6 +158,8 @@ pub struct ReducedQp {
     /// The last iterate within the reduced accuracy, returned if a later one fails.
     x_ok: Vec<f64>,
     z_ok: Vec<f64>,
+    /// Whether `x` and `z` hold the last solve's solution (a warm start's point).
+    solved: bool,
     // Work vectors.
     x: Vec<f64>,
     s: Vec<f64>,
@@ -193,22 +233,27 @@ impl ReducedQp {
         entries.dedup();
         let mut colptr = vec![0usize; n + 2];
         let mut rowval = Vec::with_capacity(entries.len());
-        let mut at: HashMap<(usize, usize), usize> = HashMap::with_capacity(entries.len());
-        for (k, &(i, j)) in entries.iter().enumerate() {
+        for &(i, j) in &entries {
             colptr[j + 1] += 1;
             rowval.push(i);
-            at.insert((i, j), k);
         }
         for j in 0..=n {
             colptr[j + 1] += colptr[j];
         }
+        // The index of entry (i, j) in the pattern (rows sorted within each column).
+        let at = |&(i, j): &(usize, usize)| -> usize {
+            let (lo, hi) = (colptr[j], colptr[j + 1]);
+            lo + rowval[lo..hi]
+                .binary_search(&i)
+                .expect("every looked-up entry is in the pattern")
+        };
         let nnz = entries.len();
         let p_to_k = (0..n)
             .flat_map(|j| (p.colptr[j]..p.colptr[j + 1]).map(move |idx| (p.rowval[idx], j)))
-            .map(|e| at[&e])
+            .map(|e| at(&e))
             .collect();
-        let diag_k: Vec<usize> = (0..=n).map(|i| at[&(i, i)]).collect();
-        let eq = rows[0].iter().map(|&(c, idx)| (idx, at[&(c, n)])).collect();
+        let diag_k: Vec<usize> = (0..=n).map(|i| at(&(i, i))).collect();
+        let eq = rows[0].iter().map(|&(c, idx)| (idx, at(&(c, n)))).collect();
         let mut products = Vec::new();
         for (r, row) in rows.iter().enumerate().skip(1) {
             for (u, &(cu, iu)) in row.iter().enumerate() {
@@ -217,7 +262,7 @@ impl ReducedQp {
                         row: r as u32,
                         ia: iu as u32,
                         ib: iv as u32,
-                        k: at[&(cu.min(cv), cu.max(cv))] as u32,
+                        k: at(&(cu.min(cv), cu.max(cv))) as u32,
                     });
                 }
             }
@@ -251,6 +296,7 @@ impl ReducedQp {
             factor,
             x_ok: vec![0.0; n],
             z_ok: vec![0.0; m],
+            solved: false,
             x: vec![0.0; n],
             s: vec![0.0; m],
             z: vec![0.0; m],
@@ -270,12 +316,33 @@ impl ReducedQp {
         })
     }
 
+    /// Makes `x` (length n) and `z` (length m) the start of the next
+    /// [`Start::Previous`] solve, as if a solve had ended there; `false` (and nothing
+    /// changed) if the lengths do not fit or a value is not finite.
+    pub fn load_start(&mut self, x: &[f64], z: &[f64]) -> bool {
+        let fits =
+            x.len() == self.n && z.len() == self.m && x.iter().chain(z).all(|v| v.is_finite());
+        if fits {
+            self.x.copy_from_slice(x);
+            self.z.copy_from_slice(z);
+            self.solved = true;
+        }
+        fits
+    }
+
+    /// The last solve's primal and dual, if it succeeded (the start a
+    /// [`Start::Previous`] solve would take).
+    pub fn last_solution(&self) -> Option<(&[f64], &[f64])> {
+        self.solved.then_some((&self.x[..], &self.z[..]))
+    }
+
     /// Solves the QP with the given values on the analysed patterns: `p_nz` and `a_nz`
-    /// in CSC order, `q` of length n, `b` of length m.
+    /// in CSC order, `q` of length n, `b` of length m, from `start`.
     ///
     /// # Panics
     /// If a slice's length does not fit the analysed patterns (a caller's bug, not a
     /// property of the data).
+    #[allow(clippy::too_many_arguments)]
     pub fn solve(
         &mut self,
         p_nz: &[f64],
@@ -284,6 +351,45 @@ impl ReducedQp {
         b: &[f64],
         max_iter: u32,
         tol: f64,
+        start: Start,
+    ) -> Result<QpSolution, QpError> {
+        let warm = start == Start::Previous && self.solved;
+        self.solved = false;
+        if !warm {
+            return self.run(p_nz, q, a_nz, b, max_iter, tol, false);
+        }
+        let first = self.run(p_nz, q, a_nz, b, max_iter.min(WARM_MAX_ITER), tol, true);
+        let spent = match first {
+            Ok(sol) => return Ok(sol),
+            Err(e) => e.iterations(),
+        };
+        // A warm start that does not converge is retried from the cold start; the
+        // iterations of both are counted.
+        match self.run(p_nz, q, a_nz, b, max_iter, tol, false) {
+            Ok(mut sol) => {
+                sol.iterations += spent;
+                Ok(sol)
+            }
+            Err(QpError::MaxIterations { iterations }) => Err(QpError::MaxIterations {
+                iterations: iterations + spent,
+            }),
+            Err(QpError::Numerical { iterations }) => Err(QpError::Numerical {
+                iterations: iterations + spent,
+            }),
+        }
+    }
+
+    /// One interior-point run from the cold start or, with `warm`, from `x` and `z`.
+    #[allow(clippy::too_many_arguments)]
+    fn run(
+        &mut self,
+        p_nz: &[f64],
+        q: &[f64],
+        a_nz: &[f64],
+        b: &[f64],
+        max_iter: u32,
+        tol: f64,
+        warm: bool,
     ) -> Result<QpSolution, QpError> {
         let (n, m) = (self.n, self.m);
         assert_eq!(q.len(), n, "q has the QP's columns");
@@ -302,29 +408,42 @@ impl ReducedQp {
             }),
             None => Err(QpError::Numerical { iterations }),
         };
-        // Start: the least-squares point with W = I, slacks and duals shifted inside.
-        self.w.fill(1.0);
-        if self.factorize(p_nz, a_nz).is_err() {
-            return Err(QpError::Numerical { iterations: 0 });
+        if warm {
+            // From the last solution: slacks for the new data, both floored inside; the
+            // equality keeps its multiplier.
+            let z0 = self.z[0];
+            self.a_times(a_nz);
+            for (((s, z), &bi), &ax) in self.s.iter_mut().zip(&mut self.z).zip(b).zip(&self.ax) {
+                *s = (bi - ax).max(WARM_FLOOR);
+                *z = z.max(WARM_FLOOR);
+            }
+            self.s[0] = 0.0;
+            self.z[0] = z0;
+        } else {
+            // The least-squares point with W = I, slacks and duals shifted inside.
+            self.w.fill(1.0);
+            if self.factorize(p_nz, a_nz).is_err() {
+                return Err(QpError::Numerical { iterations: 0 });
+            }
+            self.rp.fill(0.0);
+            self.rp[1..].copy_from_slice(&b[1..]);
+            self.at_times_rp(a_nz);
+            for ((r, &qj), &atz) in self.rhs.iter_mut().zip(q).zip(&self.atz) {
+                *r = -qj + atz;
+            }
+            self.rhs[n] = b[0];
+            self.factor.solve(&mut self.rhs);
+            self.x.copy_from_slice(&self.rhs[..n]);
+            self.a_times(a_nz);
+            for (((s, z), &bi), &ax) in self.s.iter_mut().zip(&mut self.z).zip(b).zip(&self.ax) {
+                *s = bi - ax;
+                *z = -*s;
+            }
+            self.z[0] = self.rhs[n];
+            self.s[0] = 0.0;
+            shift_inside(&mut self.s[1..]);
+            shift_inside(&mut self.z[1..]);
         }
-        self.rp.fill(0.0);
-        self.rp[1..].copy_from_slice(&b[1..]);
-        self.at_times_rp(a_nz);
-        for ((r, &qj), &atz) in self.rhs.iter_mut().zip(q).zip(&self.atz) {
-            *r = -qj + atz;
-        }
-        self.rhs[n] = b[0];
-        self.factor.solve(&mut self.rhs);
-        self.x.copy_from_slice(&self.rhs[..n]);
-        self.a_times(a_nz);
-        for (((s, z), &bi), &ax) in self.s.iter_mut().zip(&mut self.z).zip(b).zip(&self.ax) {
-            *s = bi - ax;
-            *z = -*s;
-        }
-        self.z[0] = self.rhs[n];
-        self.s[0] = 0.0;
-        shift_inside(&mut self.s[1..]);
-        shift_inside(&mut self.z[1..]);
         let norm_q = inf_norm(q);
         let norm_b = inf_norm(b);
         for iteration in 0..=max_iter {
@@ -370,6 +489,7 @@ impl ReducedQp {
                     && (gap <= tol || gap <= tol * pobj.abs().min(dobj.abs()))
             };
             if converged(tol) {
+                self.solved = true;
                 return Ok(self.solution(iteration));
             }
             if converged(REDUCED_TOL_FACTOR * tol) {
@@ -421,6 +541,7 @@ impl ReducedQp {
         // The loop ends only at the limit: accepted if that last iterate was within the
         // reduced accuracy.
         if ok_at == Some(max_iter) {
+            self.solved = true;
             Ok(self.solution(max_iter))
         } else {
             Err(QpError::MaxIterations {
@@ -608,7 +729,15 @@ mod tests {
         let a = csc(2, 2, &[(0, 0, 1.0), (0, 1, 1.0), (1, 0, 1.0)]);
         let mut qp = ReducedQp::new(&p, &a).unwrap();
         let sol = qp
-            .solve(&p.nzval, &[-1.0, -1.0], &a.nzval, &[1.0, 0.2], 50, 1e-10)
+            .solve(
+                &p.nzval,
+                &[-1.0, -1.0],
+                &a.nzval,
+                &[1.0, 0.2],
+                50,
+                1e-10,
+                Start::Cold,
+            )
             .unwrap();
         for (got, want) in sol.x.iter().zip([0.2, 0.8]) {
             assert!((got - want).abs() < 1e-8, "x {got} vs {want}");
@@ -702,35 +831,135 @@ mod tests {
             seed in proptest::collection::vec(-1.0f64..1.0, 23),
         ) {
             let (p, q, a, b) = random_qp(n, &seed);
-            let (want, _) = clarabel_objective(&p, &q, &a, &b).expect("Clarabel solves");
             let mut qp = ReducedQp::new(&p, &a).unwrap();
-            let sol = qp.solve(&p.nzval, &q, &a.nzval, &b, 60, 1e-9).unwrap();
-            let x = &sol.x;
-            let mut px = vec![0.0; n];
-            for j in 0..n {
-                for idx in p.colptr[j]..p.colptr[j + 1] {
-                    let i = p.rowval[idx];
-                    px[i] += p.nzval[idx] * x[j];
-                    if i != j {
-                        px[j] += p.nzval[idx] * x[i];
-                    }
+            let sol = qp.solve(&p.nzval, &q, &a.nzval, &b, 60, 1e-9, Start::Cold).unwrap();
+            check_against_clarabel(&p, &q, &a, &b, &sol)?;
+        }
+
+        /// Started from the solution of another QP on the same pattern (the SQP's next
+        /// QP), the reduced solver reaches the new QP's optimal value just the same.
+        #[test]
+        fn warm_start_from_another_qp_reaches_the_same_optimum(
+            n in 2usize..40,
+            seed in proptest::collection::vec(-1.0f64..1.0, 23),
+            noise in proptest::collection::vec(-0.2f64..0.2, 23),
+        ) {
+            let (p, q, a, b) = random_qp(n, &seed);
+            let mut qp = ReducedQp::new(&p, &a).unwrap();
+            qp.solve(&p.nzval, &q, &a.nzval, &b, 60, 1e-9, Start::Cold).unwrap();
+            let moved: Vec<f64> =
+                seed.iter().zip(&noise).map(|(s, e)| (s + e).clamp(-1.0, 1.0)).collect();
+            let (p2, q2, a2, b2) = random_qp(n, &moved);
+            let sol = qp
+                .solve(&p2.nzval, &q2, &a2.nzval, &b2, 60, 1e-9, Start::Previous)
+                .unwrap();
+            check_against_clarabel(&p2, &q2, &a2, &b2, &sol)?;
+        }
+    }
+
+    /// Re-solving a QP from its own solution takes fewer iterations than from the cold
+    /// start, and a failed solve leaves nothing to warm-start from.
+    #[test]
+    fn warm_start_from_the_same_qp_saves_iterations() {
+        let seed: Vec<f64> = (0..23)
+            .map(|k| ((k * 37 % 23) as f64 / 11.0) - 1.0)
+            .collect();
+        let (p, q, a, b) = random_qp(30, &seed);
+        let mut qp = ReducedQp::new(&p, &a).unwrap();
+        let cold = qp
+            .solve(&p.nzval, &q, &a.nzval, &b, 60, 1e-9, Start::Cold)
+            .unwrap();
+        let warm = qp
+            .solve(&p.nzval, &q, &a.nzval, &b, 60, 1e-9, Start::Previous)
+            .unwrap();
+        assert!(
+            warm.iterations < cold.iterations,
+            "warm {} vs cold {}",
+            warm.iterations,
+            cold.iterations
+        );
+        check_against_clarabel(&p, &q, &a, &b, &warm).unwrap();
+        // One iteration is not enough: the solve fails, and the next "warm" start is the
+        // cold one, with the cold start's iteration count.
+        assert!(qp
+            .solve(&p.nzval, &q, &a.nzval, &b, 1, 1e-9, Start::Cold)
+            .is_err());
+        let again = qp
+            .solve(&p.nzval, &q, &a.nzval, &b, 60, 1e-9, Start::Previous)
+            .unwrap();
+        assert_eq!(again.iterations, cold.iterations);
+    }
+
+    /// A start of the wrong length or with a non-finite value is refused and changes
+    /// nothing; a fitting one is what the next warm solve starts from.
+    #[test]
+    fn load_start_checks_its_input() {
+        let seed: Vec<f64> = (0..23)
+            .map(|k| ((k * 29 % 23) as f64 / 11.0) - 1.0)
+            .collect();
+        let (p, q, a, b) = random_qp(8, &seed);
+        let mut qp = ReducedQp::new(&p, &a).unwrap();
+        assert!(qp.last_solution().is_none());
+        assert!(!qp.load_start(&[0.0; 7], &vec![1.0; a.m]));
+        assert!(!qp.load_start(&[0.0; 8], &vec![1.0; a.m + 1]));
+        let mut z = vec![1.0; a.m];
+        z[3] = f64::NAN;
+        assert!(!qp.load_start(&[0.0; 8], &z));
+        assert!(qp.last_solution().is_none());
+        let cold = qp
+            .solve(&p.nzval, &q, &a.nzval, &b, 60, 1e-9, Start::Cold)
+            .unwrap();
+        let (x, z) = qp.last_solution().unwrap();
+        assert_eq!((x, z), (&cold.x[..], &cold.z[..]));
+        let (x, z) = (cold.x.clone(), cold.z.clone());
+        let mut other = ReducedQp::new(&p, &a).unwrap();
+        assert!(other.load_start(&x, &z));
+        let warm = other
+            .solve(&p.nzval, &q, &a.nzval, &b, 60, 1e-9, Start::Previous)
+            .unwrap();
+        assert!(warm.iterations < cold.iterations);
+        check_against_clarabel(&p, &q, &a, &b, &warm).unwrap();
+    }
+
+    /// The reduced solver's `sol` reaches Clarabel's optimal value and is feasible.
+    fn check_against_clarabel(
+        p: &CscMatrix<f64>,
+        q: &[f64],
+        a: &CscMatrix<f64>,
+        b: &[f64],
+        sol: &QpSolution,
+    ) -> Result<(), TestCaseError> {
+        let n = q.len();
+        let (want, _) = clarabel_objective(p, q, a, b).expect("Clarabel solves");
+        let x = &sol.x;
+        let mut px = vec![0.0; n];
+        for j in 0..n {
+            for idx in p.colptr[j]..p.colptr[j + 1] {
+                let i = p.rowval[idx];
+                px[i] += p.nzval[idx] * x[j];
+                if i != j {
+                    px[j] += p.nzval[idx] * x[i];
                 }
-            }
-            let got: f64 = (0..n).map(|j| 0.5 * x[j] * px[j] + q[j] * x[j]).sum();
-            prop_assert!((got - want).abs() <= 1e-6 * (1.0 + want.abs()), "{got} vs {want}");
-            let mut ax = vec![0.0; a.m];
-            for (j, xj) in x.iter().enumerate() {
-                for idx in a.colptr[j]..a.colptr[j + 1] {
-                    ax[a.rowval[idx]] += a.nzval[idx] * xj;
-                }
-            }
-            prop_assert!((ax[0] - b[0]).abs() <= 1e-7 * (1.0 + b[0].abs()));
-            for i in 1..a.m {
-                prop_assert!(ax[i] <= b[i] + 1e-7, "row {i}: {} > {}", ax[i], b[i]);
-            }
-            for &zi in &sol.z[1..] {
-                prop_assert!(zi >= 0.0);
             }
         }
+        let got: f64 = (0..n).map(|j| 0.5 * x[j] * px[j] + q[j] * x[j]).sum();
+        prop_assert!(
+            (got - want).abs() <= 1e-6 * (1.0 + want.abs()),
+            "{got} vs {want}"
+        );
+        let mut ax = vec![0.0; a.m];
+        for (j, xj) in x.iter().enumerate() {
+            for idx in a.colptr[j]..a.colptr[j + 1] {
+                ax[a.rowval[idx]] += a.nzval[idx] * xj;
+            }
+        }
+        prop_assert!((ax[0] - b[0]).abs() <= 1e-7 * (1.0 + b[0].abs()));
+        for i in 1..a.m {
+            prop_assert!(ax[i] <= b[i] + 1e-7, "row {i}: {} > {}", ax[i], b[i]);
+        }
+        for &zi in &sol.z[1..] {
+            prop_assert!(zi >= 0.0);
+        }
+        Ok(())
     }
 }

@@ -53,7 +53,7 @@
 use crate::energy::{EnergyBreakdown, EnergyModel};
 use crate::problem::Problem;
 use crate::profile::SpeedProfile;
-use crate::qp::ReducedQp;
+use crate::qp::{self, ReducedQp};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
@@ -210,6 +210,70 @@ pub struct Multipliers {
     pub branch: Vec<[f64; 2]>,
     /// `[μ_T, μ_P, μ_Treg, μ_Preg]` of each step.
     pub envelope: Vec<[f64; 4]>,
+    /// The last QP's primal and dual, with [`QpSolver::Reduced`]: the start of the first
+    /// QP of a re-plan whole steps later on the same grid ([`Multipliers::shifted`]).
+    pub qp: Option<QpIterate>,
+}
+
+/// Where an SQP iteration's QP starts (the reduced solver; Clarabel always starts cold).
+#[derive(Debug, Clone, Copy)]
+enum QpStart<'a> {
+    Cold,
+    /// The QP before, in the same run.
+    Previous,
+    /// A start point's iterate (a re-plan's first QP).
+    Given(&'a QpIterate),
+}
+
+/// A QP iterate (primal `x`, dual `z`) in the QP layout of `n` steps.
+///
+/// Columns: the `N − 1` speed steps `d`, then the `N` battery epigraphs, then the `N`
+/// envelope slacks; rows: the distance, then eight groups of one row per node or step
+/// (speed bounds up and down, acceleration bounds up and down, the two branches of
+/// eq. 10, the envelope, its slack's sign). A shift by `k` steps drops the first `k`
+/// entries of every group.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct QpIterate {
+    n: usize,
+    x: Vec<f64>,
+    z: Vec<f64>,
+}
+
+impl QpIterate {
+    /// Group sizes of the columns and rows for `n` steps (the distance row first, kept
+    /// whole).
+    fn groups(n: usize) -> ([usize; 3], [usize; 9]) {
+        let nd = n - 1;
+        ([nd, n, n], [1, nd, nd, n, n, n, n, n, n])
+    }
+
+    /// The iterate of the problem `k` steps later: every group without its first `k`
+    /// entries. `None` if that leaves no step.
+    fn shifted(&self, k: usize) -> Option<QpIterate> {
+        if k == 0 {
+            return Some(self.clone());
+        }
+        let n = self.n.checked_sub(k).filter(|&n| n >= 2)?;
+        let tails = |v: &[f64], sizes: &[usize], whole_first: bool| -> Option<Vec<f64>> {
+            if sizes.iter().sum::<usize>() != v.len() {
+                return None;
+            }
+            let mut out = Vec::with_capacity(v.len());
+            let mut at = 0;
+            for (g, &size) in sizes.iter().enumerate() {
+                let skip = if g == 0 && whole_first { 0 } else { k };
+                out.extend_from_slice(&v[at + skip..at + size]);
+                at += size;
+            }
+            Some(out)
+        };
+        let (cols, rows) = Self::groups(self.n);
+        Some(QpIterate {
+            n,
+            x: tails(&self.x, &cols, false)?,
+            z: tails(&self.z, &rows, true)?,
+        })
+    }
 }
 
 impl Multipliers {
@@ -224,11 +288,23 @@ impl Multipliers {
             let t = shift_steps * old_dt + (k as f64 + 0.5) * new_dt;
             ((t / old_dt).floor() as usize).min(m - 1)
         };
+        // The QP iterate moves along only onto the same grid, whole steps later.
+        let whole = shift_steps.round();
+        let aligned = (shift_steps - whole).abs() <= 1e-6
+            && whole >= 0.0
+            && (old_dt - new_dt).abs() <= 1e-9 * old_dt;
+        let qp = self
+            .qp
+            .as_ref()
+            .filter(|_| aligned)
+            .and_then(|it| it.shifted(whole as usize))
+            .filter(|it| it.n == n);
         Multipliers {
             branch: (0..n).map(|k| self.branch[pick(k)]).collect(),
             envelope: (0..n)
                 .map(|k| self.envelope.get(pick(k)).copied().unwrap_or_default())
                 .collect(),
+            qp,
         }
     }
 }
@@ -263,6 +339,8 @@ pub struct SqpResult {
     pub energy: EnergyBreakdown,
     /// SQP iterations (QP solves).
     pub iterations: usize,
+    /// Interior-point iterations of those QPs (either solver), failed ones included.
+    pub qp_iterations: usize,
     /// Final KKT residual.
     pub kkt_residual: f64,
     /// Why it stopped.
@@ -298,7 +376,7 @@ impl Pattern {
     /// Builds the CSC structure; returns it and the CSC position of every slot.
     fn finalize(&self, m: usize, n: usize) -> (CscMatrix<f64>, Vec<usize>) {
         let mut order: Vec<usize> = (0..self.entries.len()).collect();
-        order.sort_by_key(|&i| (self.entries[i].1, self.entries[i].0));
+        order.sort_unstable_by_key(|&i| (self.entries[i].1, self.entries[i].0));
         let mut colptr = vec![0usize; n + 1];
         let mut rowval = Vec::with_capacity(order.len());
         let mut pos = vec![0usize; self.entries.len()];
@@ -481,6 +559,7 @@ impl Linearization {
                 .map(|(f, r)| if f >= r { [1.0, 0.0] } else { [0.0, 1.0] })
                 .collect(),
             envelope: vec![[0.0; 4]; self.fwd.len()],
+            qp: None,
         }
     }
 }
@@ -959,21 +1038,38 @@ impl Sqp {
         }
     }
 
-    /// Solves the QP in the workspace with the chosen solver, building it on first use.
-    fn solve_qp(&self, ws: &mut Workspace) -> Option<(Vec<f64>, Vec<f64>)> {
+    /// Solves the QP in the workspace with the chosen solver, building it on first use;
+    /// adds the interior-point iterations it took to `qp_iterations`.
+    fn solve_qp(
+        &self,
+        ws: &mut Workspace,
+        start: QpStart,
+        qp_iterations: &mut usize,
+    ) -> Option<(Vec<f64>, Vec<f64>)> {
         let lay = &ws.layout;
         if self.settings.qp_solver == QpSolver::Reduced {
             if ws.reduced.is_none() {
                 ws.reduced = Some(ReducedQp::new(&lay.p_csc, &lay.a_csc)?);
             }
-            let sol = ws.reduced.as_mut()?.solve(
+            let reduced = ws.reduced.as_mut()?;
+            let start = match start {
+                QpStart::Given(it) if reduced.load_start(&it.x, &it.z) => qp::Start::Previous,
+                QpStart::Given(_) | QpStart::Cold => qp::Start::Cold,
+                QpStart::Previous => qp::Start::Previous,
+            };
+            let sol = reduced.solve(
                 &ws.p_nz,
                 &ws.q,
                 &ws.a_nz,
                 &ws.b,
                 self.settings.qp_max_iter,
                 QP_TOL,
+                start,
             );
+            *qp_iterations += match &sol {
+                Ok(s) => s.iterations,
+                Err(e) => e.iterations(),
+            } as usize;
             return sol.ok().map(|s| (s.x, s.z));
         }
         if ws.solver.is_none() {
@@ -1003,6 +1099,7 @@ impl Sqp {
         }
         let solver = ws.solver.as_mut()?;
         solver.solve();
+        *qp_iterations += solver.solution.iterations as usize;
         match solver.solution.status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => {
                 Some((solver.solution.x.clone(), solver.solution.z.clone()))
@@ -1050,6 +1147,11 @@ impl Sqp {
             0
         };
         let mut ws = self.workspace_for(n, k_pen);
+        let start_iterate = start
+            .multipliers
+            .as_ref()
+            .and_then(|m| m.qp.as_ref())
+            .filter(|it| it.n == n);
         let mut v = start.profile.speeds_mps.clone();
         let mut lin = self.linearize(problem, &v, k_pen);
         let mut phi = self.merit(&lin);
@@ -1072,6 +1174,7 @@ impl Sqp {
         let mut status = SqpStatus::MaxIterations;
         let mut kkt = f64::INFINITY;
         let mut iterations = 0;
+        let mut qp_iterations = 0;
         let mut need_hessian = true;
         let mut record = Vec::new();
         // How hard the Hessian is convexified, adapted to the ratio of actual to predicted
@@ -1094,7 +1197,18 @@ impl Sqp {
             }
             self.fill(problem, &v, &lin, radius, &mut ws);
             iterations += 1;
-            let Some((x, z)) = self.solve_qp(&mut ws) else {
+            // The first QP of a run starts from the start point's QP iterate if it has
+            // one (a re-plan), else cold, so that a run depends on nothing but its start;
+            // the next ones from the QP before.
+            let qp_start = if iterations == 1 {
+                match start_iterate {
+                    Some(it) => QpStart::Given(it),
+                    None => QpStart::Cold,
+                }
+            } else {
+                QpStart::Previous
+            };
+            let Some((x, z)) = self.solve_qp(&mut ws, qp_start, &mut qp_iterations) else {
                 record.push(IterationRecord {
                     merit_kj: phi,
                     predicted_kj: f64::NAN,
@@ -1160,6 +1274,7 @@ impl Sqp {
                         m
                     })
                     .collect(),
+                qp: None,
             };
             if !tr_active && kkt <= self.settings.tol_kkt {
                 mult = new_mult;
@@ -1242,6 +1357,15 @@ impl Sqp {
                 mult = bm;
             }
         }
+        mult.qp = ws
+            .reduced
+            .as_ref()
+            .and_then(|r| r.last_solution())
+            .map(|(x, z)| QpIterate {
+                n,
+                x: x.to_vec(),
+                z: z.to_vec(),
+            });
         let profile = SpeedProfile::new(problem.dt_s, v);
         let energy = problem.energy_model().evaluate(&profile);
         self.workspace = Some(ws);
@@ -1250,6 +1374,7 @@ impl Sqp {
             energy,
             record,
             iterations,
+            qp_iterations,
             kkt_residual: kkt,
             status,
             solve_time: clock.elapsed().saturating_sub(t_start),
@@ -1515,6 +1640,82 @@ mod workspace_tests {
     use crate::problem::Request;
     use crate::Vehicle;
 
+    /// The QP iterate's column and row groups are the layout's, for any N and penalty
+    /// window.
+    #[test]
+    fn qp_iterate_groups_are_the_layout() {
+        for n in [2usize, 3, 17] {
+            for k_pen in [0usize, 3] {
+                let lay = Layout::new(n, k_pen);
+                let (cols, rows) = QpIterate::groups(n);
+                assert_eq!(cols.iter().sum::<usize>(), lay.cols);
+                assert_eq!(rows.iter().sum::<usize>(), lay.rows);
+                assert_eq!(cols[0], lay.nd);
+                let starts: Vec<usize> = rows
+                    .iter()
+                    .scan(0, |at, &size| {
+                        let start = *at;
+                        *at += size;
+                        Some(start)
+                    })
+                    .collect();
+                let want = [
+                    0, lay.r_vup, lay.r_vlo, lay.r_aup, lay.r_alo, lay.r_fwd, lay.r_reg, lay.r_env,
+                    lay.r_tnn,
+                ];
+                assert_eq!(starts, want, "N = {n}, window {k_pen}");
+            }
+        }
+    }
+
+    /// A shift by k steps drops the first k entries of every group (the distance row
+    /// whole), and moves along only onto the same grid, whole steps later.
+    #[test]
+    fn qp_iterate_shifts_by_whole_steps_only() {
+        let n = 6;
+        let (cols, rows) = QpIterate::groups(n);
+        // Entry i of group g is 100 g + i.
+        let label = |sizes: &[usize]| -> Vec<f64> {
+            sizes
+                .iter()
+                .enumerate()
+                .flat_map(|(g, &size)| (0..size).map(move |i| (100 * g + i) as f64))
+                .collect()
+        };
+        let it = QpIterate {
+            n,
+            x: label(&cols),
+            z: label(&rows),
+        };
+        let moved = it.shifted(2).unwrap();
+        assert_eq!(moved.n, 4);
+        let (cols4, rows4) = QpIterate::groups(4);
+        let want = |sizes: &[usize], whole_first: bool| -> Vec<f64> {
+            sizes
+                .iter()
+                .enumerate()
+                .flat_map(|(g, &size)| {
+                    let skip = if g == 0 && whole_first { 0 } else { 2 };
+                    (0..size).map(move |i| (100 * g + i + skip) as f64)
+                })
+                .collect()
+        };
+        assert_eq!(moved.x, want(&cols4, false));
+        assert_eq!(moved.z, want(&rows4, true));
+        assert_eq!(it.shifted(0).as_ref(), Some(&it));
+        assert!(it.shifted(5).is_none(), "a single step is left");
+        let mult = Multipliers {
+            branch: vec![[1.0, 0.0]; n],
+            envelope: vec![[0.0; 4]; n],
+            qp: Some(it),
+        };
+        assert_eq!(mult.shifted(2.0, 0.5, 0.5, 4).qp, Some(moved));
+        // Not whole steps, another grid, or another N: the iterate is dropped.
+        assert_eq!(mult.shifted(1.5, 0.5, 0.5, 4).qp, None);
+        assert_eq!(mult.shifted(2.0, 0.5, 0.4, 4).qp, None);
+        assert_eq!(mult.shifted(2.0, 0.5, 0.5, 5).qp, None);
+    }
+
     /// The projected feasible seed of `p` and a second, different iterate near it.
     fn two_iterates(p: &Problem) -> [Vec<f64>; 2] {
         let n = p.n_steps;
@@ -1558,7 +1759,9 @@ mod workspace_tests {
                     let mult = lin.cold_multipliers();
                     sqp.hessian(&p, &v, &lin, &mult, Convexification::FULL, &mut ws);
                     sqp.fill(&p, &v, &lin, 0.5, &mut ws);
-                    let (x, z) = sqp.solve_qp(&mut ws).expect("QP solves");
+                    let (x, z) = sqp
+                        .solve_qp(&mut ws, QpStart::Cold, &mut 0)
+                        .expect("QP solves");
                     assert_eq!(z.len(), ws.layout.rows);
                     let lay = &ws.layout;
                     let mut px = vec![0.0; lay.cols];
@@ -1599,7 +1802,10 @@ mod workspace_tests {
             let mult = lin.cold_multipliers();
             sqp.hessian(&p, v, &lin, &mult, Convexification::FULL, ws);
             sqp.fill(&p, v, &lin, 0.5, ws);
-            let x = sqp.solve_qp(ws).expect("QP solves").0;
+            let x = sqp
+                .solve_qp(ws, QpStart::Cold, &mut 0)
+                .expect("QP solves")
+                .0;
             (x, ws.solver.as_ref().expect("built").solution.obj_val)
         };
         let mut fresh_ws = Sqp::new(SqpSettings::default()).workspace_for(n, 0);

@@ -94,3 +94,61 @@ fn warm_replans(check_rest: bool) {
         "median warm/cold iteration ratio {median:.2}"
     );
 }
+
+/// With the reduced QP solver a plan carries its last QP's iterate, and the re-plan one
+/// step later on the same grid (the advisor's) starts its first QP from it: the same
+/// plan, to 1e-6 of its energy, on every map and vehicle, in at most 60 % of the
+/// interior-point iterations from the cold start over all of them, and never more than
+/// a failed warm start's [`WARM_MAX_ITER`] above (a warm start is retried cold).
+#[test]
+fn aligned_replan_starts_its_qp_from_the_plan_before() {
+    use speed_advisor::qp::WARM_MAX_ITER;
+    use speed_advisor::sqp::{QpSolver, SqpSettings};
+    let (mut from_iterate, mut from_cold) = (0, 0);
+    for veh in VEHICLES {
+        for map in MAPS {
+            let p = problem(veh, map, 350.0, 7.0, 100);
+            let mut planner = Planner::new(SqpSettings {
+                qp_solver: QpSolver::Reduced,
+                ..SqpSettings::default()
+            });
+            let cold = planner.plan(&p).result;
+            assert!(cold.multipliers.qp.is_some(), "{veh}/{map}: no QP iterate");
+            let mut req = p.request.clone();
+            req.distance_m -= cold.profile.cumulative_distance_m()[1];
+            req.duration_s -= p.dt_s;
+            req.v0_mps = cold.profile.speeds_mps[1];
+            req.grid = Grid::Steps(p.n_steps - 1);
+            let p2 = Problem::new(p.vehicle.clone(), p.powertrain.clone(), req).unwrap();
+            let warm = planner.replan(&p2, &cold, p.dt_s, &NoClock).result;
+            let mut without = cold.clone();
+            without.multipliers.qp = None;
+            let plain = planner.replan(&p2, &without, p.dt_s, &NoClock).result;
+            for r in [&warm, &plain] {
+                assert!(p2.constraint_violation(&r.profile).is_feasible(1e-6));
+            }
+            let (e, e0) = (warm.energy.total_j, plain.energy.total_j);
+            assert!(
+                (e - e0).abs() <= 1e-6 * e0.abs().max(1e3),
+                "{veh}/{map}: {e} J from the iterate, {e0} J without"
+            );
+            eprintln!(
+                "{veh}/{map}: SQP {} / {}, interior point {} / {} (from the iterate / cold)",
+                warm.iterations, plain.iterations, warm.qp_iterations, plain.qp_iterations
+            );
+            assert!(
+                warm.qp_iterations <= plain.qp_iterations + WARM_MAX_ITER as usize,
+                "{veh}/{map}"
+            );
+            from_iterate += warm.qp_iterations;
+            from_cold += plain.qp_iterations;
+        }
+    }
+    assert!(
+        from_iterate as f64 <= 0.6 * from_cold as f64,
+        "{from_iterate} interior-point iterations from the iterates, {from_cold} cold"
+    );
+    // Clarabel keeps no iterate (it cannot start from one).
+    let p = problem("type1", "type2", 350.0, 7.0, 100);
+    assert!(Planner::default().plan(&p).result.multipliers.qp.is_none());
+}
