@@ -2,7 +2,8 @@
 //! 7 m/s), with each QP solver (Clarabel; `-reduced`: the reduced-KKT interior point of
 //! `speed_advisor::qp`). Cold: the full planner (DP seeds + SQP). Warm: re-planning after a 0.1 s
 //! shift from the previous plan. Warm-aligned: re-planning one step later on the same
-//! grid, as the advisor does. Held: the advisor's hold of the plan one step later
+//! grid, as the advisor does; aligned-sequence: 20 such re-plans in a row, each on a new
+//! N (time per re-plan). Held: the advisor's hold of the plan one step later
 //! (`planner::held`), on the plan and 0.5 m ahead of it.
 //!
 //! Run: `cargo bench --bench solve` (criterion; medians in target/criterion).
@@ -14,9 +15,11 @@ use speed_advisor::problem::{Grid, Problem, Request};
 use speed_advisor::sqp::{NoClock, QpSolver, SqpSettings};
 use speed_advisor::Vehicle;
 use std::hint::black_box;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 const MAPS: &[&str] = speed_advisor::map::MAP_PRESETS;
+/// Re-plans of the `aligned-sequence` bench.
+const ALIGNED_SEQUENCE: usize = 20;
 
 fn problem(map: &str, n: usize) -> Problem {
     let car = Vehicle::load("type1").unwrap();
@@ -31,6 +34,16 @@ fn one_step_later(p: &Problem, plan: &speed_advisor::SpeedProfile) -> Problem {
     req.duration_s -= p.dt_s;
     req.v0_mps = plan.speeds_mps[1];
     req.grid = Grid::Steps(p.n_steps - 1);
+    Problem::new(p.vehicle.clone(), p.powertrain.clone(), req).unwrap()
+}
+
+/// The problem `k` steps later on the same grid, the vehicle on `plan`.
+fn steps_later(p: &Problem, plan: &speed_advisor::SpeedProfile, k: usize) -> Problem {
+    let mut req = p.request.clone();
+    req.distance_m -= plan.cumulative_distance_m()[k];
+    req.duration_s -= k as f64 * p.dt_s;
+    req.v0_mps = plan.speeds_mps[k];
+    req.grid = Grid::Steps(p.n_steps - k);
     Problem::new(p.vehicle.clone(), p.powertrain.clone(), req).unwrap()
 }
 
@@ -106,6 +119,27 @@ fn bench(c: &mut Criterion) {
                         })
                     },
                 );
+                // The advisor's case: re-plans one step apart along the plan, each on a
+                // new N (so each also builds its QP workspace, which `warm-aligned`,
+                // re-planning the same problem, does not); time per re-plan.
+                let sequence: Vec<Problem> = (1..=ALIGNED_SEQUENCE)
+                    .map(|k| steps_later(&p, &cold.profile, k))
+                    .collect();
+                group.bench_function(BenchmarkId::new(name("aligned-sequence"), map), |b| {
+                    b.iter_custom(|iters| {
+                        let mut total = Duration::ZERO;
+                        for _ in 0..iters {
+                            let mut last = cold.clone();
+                            let t = Instant::now();
+                            for pk in &sequence {
+                                last = planner.replan(pk, &last, dt, &NoClock).result;
+                            }
+                            total += t.elapsed();
+                            black_box(&last);
+                        }
+                        total / ALIGNED_SEQUENCE as u32
+                    })
+                });
                 prev.get_or_insert(cold);
             }
             let prev = prev.expect("planned");
