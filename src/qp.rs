@@ -201,13 +201,26 @@ impl ReducedQp {
         if p.n != n || p.m != n || m < 2 || n == 0 {
             return None;
         }
-        // Rows of A: (column, nonzero index).
-        let mut rows: Vec<Vec<(usize, usize)>> = vec![Vec::new(); m];
+        // Rows of A (by row, columns ascending within each): (column, nonzero index).
+        let mut row_ptr = vec![0usize; m + 1];
+        for &r in &a.rowval[..a.colptr[n]] {
+            row_ptr[r + 1] += 1;
+        }
+        for r in 0..m {
+            row_ptr[r + 1] += row_ptr[r];
+        }
+        let mut by_row = vec![(0usize, 0usize); row_ptr[m]];
+        let mut next = row_ptr.clone();
         for j in 0..n {
             for idx in a.colptr[j]..a.colptr[j + 1] {
-                rows[a.rowval[idx]].push((j, idx));
+                let r = a.rowval[idx];
+                by_row[next[r]] = (j, idx);
+                next[r] += 1;
             }
         }
+        let rows: Vec<&[(usize, usize)]> = (0..m)
+            .map(|r| &by_row[row_ptr[r]..row_ptr[r + 1]])
+            .collect();
         // Pattern of the reduced matrix (upper triangle, order n + 1).
         let mut entries: Vec<(usize, usize)> = (0..=n).map(|i| (i, i)).collect();
         for j in 0..n {
@@ -219,26 +232,43 @@ impl ReducedQp {
                 entries.push((i, j));
             }
         }
-        for row in &rows[1..] {
+        for row in rows.iter().skip(1) {
             for (u, &(cu, _)) in row.iter().enumerate() {
                 for &(cv, _) in &row[u..] {
                     entries.push((cu.min(cv), cu.max(cv)));
                 }
             }
         }
-        for &(c, _) in &rows[0] {
+        for &(c, _) in rows[0] {
             entries.push((c, n));
         }
-        entries.sort_unstable_by_key(|&(i, j)| (j, i));
-        entries.dedup();
-        let mut colptr = vec![0usize; n + 2];
-        let mut rowval = Vec::with_capacity(entries.len());
-        for &(i, j) in &entries {
-            colptr[j + 1] += 1;
-            rowval.push(i);
+        // CSC of the distinct entries, rows ascending: bucketed by column, each column
+        // sorted and deduplicated.
+        let mut start = vec![0usize; n + 2];
+        for &(_, j) in &entries {
+            start[j + 1] += 1;
         }
         for j in 0..=n {
-            colptr[j + 1] += colptr[j];
+            start[j + 1] += start[j];
+        }
+        let mut bucket = vec![0usize; entries.len()];
+        let mut next = start.clone();
+        for &(i, j) in &entries {
+            bucket[next[j]] = i;
+            next[j] += 1;
+        }
+        let mut colptr = vec![0usize; n + 2];
+        let mut rowval = Vec::with_capacity(entries.len());
+        for j in 0..=n {
+            let col = &mut bucket[start[j]..start[j + 1]];
+            col.sort_unstable();
+            let first = rowval.len();
+            for &i in col.iter() {
+                if rowval.len() == first || rowval.last() != Some(&i) {
+                    rowval.push(i);
+                }
+            }
+            colptr[j + 1] = rowval.len();
         }
         // The index of entry (i, j) in the pattern (rows sorted within each column).
         let at = |&(i, j): &(usize, usize)| -> usize {
@@ -247,7 +277,7 @@ impl ReducedQp {
                 .binary_search(&i)
                 .expect("every looked-up entry is in the pattern")
         };
-        let nnz = entries.len();
+        let nnz = rowval.len();
         let p_to_k = (0..n)
             .flat_map(|j| (p.colptr[j]..p.colptr[j + 1]).map(move |idx| (p.rowval[idx], j)))
             .map(|e| at(&e))
