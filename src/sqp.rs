@@ -374,20 +374,29 @@ impl Pattern {
     }
 
     /// Builds the CSC structure; returns it and the CSC position of every slot.
+    /// (Entries are bucketed by column, then each column sorted by row: the advisor
+    /// builds a layout at every re-plan.)
     fn finalize(&self, m: usize, n: usize) -> (CscMatrix<f64>, Vec<usize>) {
-        let mut order: Vec<usize> = (0..self.entries.len()).collect();
-        order.sort_unstable_by_key(|&i| (self.entries[i].1, self.entries[i].0));
         let mut colptr = vec![0usize; n + 1];
-        let mut rowval = Vec::with_capacity(order.len());
-        let mut pos = vec![0usize; self.entries.len()];
-        for (p, &i) in order.iter().enumerate() {
-            let (r, c) = self.entries[i];
+        for &(_, c) in &self.entries {
             colptr[c + 1] += 1;
-            rowval.push(r);
-            pos[i] = p;
         }
         for c in 0..n {
             colptr[c + 1] += colptr[c];
+        }
+        let mut order = vec![0usize; self.entries.len()];
+        let mut next = colptr.clone();
+        for (i, &(_, c)) in self.entries.iter().enumerate() {
+            order[next[c]] = i;
+            next[c] += 1;
+        }
+        for c in 0..n {
+            order[colptr[c]..colptr[c + 1]].sort_unstable_by_key(|&i| self.entries[i].0);
+        }
+        let rowval = order.iter().map(|&i| self.entries[i].0).collect();
+        let mut pos = vec![0usize; self.entries.len()];
+        for (p, &i) in order.iter().enumerate() {
+            pos[i] = p;
         }
         let nz = vec![0.0; order.len()];
         (CscMatrix::new(m, n, colptr, rowval, nz), pos)
