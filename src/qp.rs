@@ -114,6 +114,15 @@ impl QpError {
     }
 }
 
+/// The values of one QP on the analysed patterns ([`ReducedQp::solve`]'s arguments).
+#[derive(Clone, Copy)]
+struct Data<'a> {
+    p_nz: &'a [f64],
+    q: &'a [f64],
+    a_nz: &'a [f64],
+    b: &'a [f64],
+}
+
 /// A solved QP: primal `x`, dual `z` (Clarabel's convention, `z[0]` the equality's),
 /// and the interior-point iterations it took.
 #[derive(Debug, Clone)]
@@ -383,23 +392,23 @@ impl ReducedQp {
         tol: f64,
         start: Start,
     ) -> Result<QpSolution, QpError> {
+        let data = Data { p_nz, q, a_nz, b };
         let warm = start == Start::Previous && self.solved;
         self.solved = false;
-        if !warm {
-            return self.run(p_nz, q, a_nz, b, max_iter, tol, false);
+        let mut spent = 0;
+        if warm {
+            match self.run(&data, max_iter.min(WARM_MAX_ITER), tol, true) {
+                Ok(sol) => return Ok(sol),
+                Err(e) => spent = e.iterations(),
+            }
         }
-        let first = self.run(p_nz, q, a_nz, b, max_iter.min(WARM_MAX_ITER), tol, true);
-        let spent = match first {
-            Ok(sol) => return Ok(sol),
-            Err(e) => e.iterations(),
-        };
         // A warm start that does not converge is retried from the cold start; the
         // iterations of both are counted.
-        match self.run(p_nz, q, a_nz, b, max_iter, tol, false) {
-            Ok(mut sol) => {
-                sol.iterations += spent;
-                Ok(sol)
-            }
+        match self.run(&data, max_iter, tol, false) {
+            Ok(sol) => Ok(QpSolution {
+                iterations: sol.iterations + spent,
+                ..sol
+            }),
             Err(QpError::MaxIterations { iterations }) => Err(QpError::MaxIterations {
                 iterations: iterations + spent,
             }),
@@ -410,17 +419,14 @@ impl ReducedQp {
     }
 
     /// One interior-point run from the cold start or, with `warm`, from `x` and `z`.
-    #[allow(clippy::too_many_arguments)]
     fn run(
         &mut self,
-        p_nz: &[f64],
-        q: &[f64],
-        a_nz: &[f64],
-        b: &[f64],
+        data: &Data,
         max_iter: u32,
         tol: f64,
         warm: bool,
     ) -> Result<QpSolution, QpError> {
+        let Data { p_nz, q, a_nz, b } = *data;
         let (n, m) = (self.n, self.m);
         assert_eq!(q.len(), n, "q has the QP's columns");
         assert_eq!(b.len(), m, "b has the QP's rows");

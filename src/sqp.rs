@@ -250,9 +250,6 @@ impl QpIterate {
     /// The iterate of the problem `k` steps later: every group without its first `k`
     /// entries. `None` if that leaves no step.
     fn shifted(&self, k: usize) -> Option<QpIterate> {
-        if k == 0 {
-            return Some(self.clone());
-        }
         let n = self.n.checked_sub(k).filter(|&n| n >= 2)?;
         let tails = |v: &[f64], sizes: &[usize], whole_first: bool| -> Option<Vec<f64>> {
             if sizes.iter().sum::<usize>() != v.len() {
