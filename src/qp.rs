@@ -31,9 +31,11 @@
 //! (3 298 at N = 300); here the `m` inequality rows are eliminated first, leaving order
 //! `n + 1` (900 at N = 300). `GᵀWG` has the banded pattern of the steps (each row of `G`
 //! couples the speeds of one step, or of one penalty window), so its sparse LDLᵀ —
-//! Clarabel's QDLDL with AMD ordering, the same factorization Clarabel uses — stays
-//! linear in N. The pattern is fixed by the QP layout: it is analysed once and each
-//! iteration only refactors. The normal equations square the condition number of the
+//! Clarabel's QDLDL, the same factorization Clarabel uses — stays linear in N. The
+//! pattern is fixed by the QP layout: it is analysed once and each iteration only
+//! refactors. The elimination order is approximate minimum degree by default, or given
+//! by a caller that knows the structure ([`ReducedQp::with_ordering`]; the SQP's order
+//! adds no fill at all, and the advisor analyses a new horizon at every re-plan). The normal equations square the condition number of the
 //! full system; a small static regularization `δ` (and QDLDL's dynamic one) keep the
 //! factorization defined, and each iterate's residuals are recomputed from the data, so
 //! the inexact steps do not bias the solution.
@@ -202,14 +204,44 @@ impl std::fmt::Debug for ReducedQp {
 
 impl ReducedQp {
     /// Analyses the pattern of `p` (upper triangle, `n × n`) and `a` (`m × n`, row 0 the
-    /// equality). Only the patterns are read. `None` if the patterns do not fit or the
-    /// symbolic factorization fails.
+    /// equality), with an approximate minimum degree ordering of the reduced matrix.
+    /// Only the patterns are read. `None` if the patterns do not fit or the symbolic
+    /// factorization fails.
     pub fn new(p: &CscMatrix<f64>, a: &CscMatrix<f64>) -> Option<Self> {
+        Self::with_ordering(p, a, None)
+    }
+
+    /// [`ReducedQp::new`] with the elimination order of the primal columns given:
+    /// `order[i]` is the column eliminated `i`-th (a permutation of `0..n`), and the
+    /// equality's row of the reduced matrix comes last. A caller that knows the
+    /// structure can skip the ordering's analysis: the SQP's QPs are banded in time, so
+    /// taking each step's columns together needs no search (and at every re-plan the
+    /// horizon, and so the pattern, is new). `None` also if `order` is not a
+    /// permutation of `0..n`.
+    pub fn with_ordering(
+        p: &CscMatrix<f64>,
+        a: &CscMatrix<f64>,
+        order: Option<&[usize]>,
+    ) -> Option<Self> {
         let n = a.n;
         let m = a.m;
         if p.n != n || p.m != n || m < 2 || n == 0 {
             return None;
         }
+        let perm = match order {
+            None => None,
+            Some(order) => {
+                let mut seen = vec![false; n];
+                if order.len() != n
+                    || !order
+                        .iter()
+                        .all(|&c| c < n && !std::mem::replace(&mut seen[c], true))
+                {
+                    return None;
+                }
+                Some(order.iter().copied().chain([n]).collect::<Vec<_>>())
+            }
+        };
         // Rows of A (by row, columns ascending within each): (column, nonzero index).
         let mut row_ptr = vec![0usize; m + 1];
         for &r in &a.rowval[..a.colptr[n]] {
@@ -317,7 +349,12 @@ impl ReducedQp {
         let kmat = CscMatrix::new(n + 1, n + 1, colptr, rowval, kv.clone());
         let mut signs = vec![1i8; n + 1];
         signs[n] = -1;
-        let settings = QDLDLSettingsBuilder::default().Dsigns(signs).build().ok()?;
+        let mut builder = QDLDLSettingsBuilder::default();
+        builder.Dsigns(signs);
+        if let Some(perm) = perm {
+            builder.perm(perm);
+        }
+        let settings = builder.build().ok()?;
         let factor = QDLDLFactorisation::new(&kmat, Some(settings)).ok()?;
         Some(Self {
             n,
@@ -353,6 +390,13 @@ impl ReducedQp {
             ds: vec![0.0; m],
             t: vec![0.0; m],
         })
+    }
+
+    /// Nonzeros of the reduced matrix's upper triangle and of its factor `L` (strictly
+    /// lower, as QDLDL stores it): the fill the elimination order adds is their
+    /// difference less the `n + 1` diagonal entries.
+    pub fn nonzeros(&self) -> (usize, usize) {
+        (self.kv.len(), self.factor.nnzL())
     }
 
     /// Makes `x` (length n) and `z` (length m) the start of the next
@@ -928,6 +972,41 @@ mod tests {
 
     /// A start of the wrong length or with a non-finite value is refused and changes
     /// nothing; a fitting one is what the next warm solve starts from.
+    /// A given elimination order solves the same QP as the default one; an order that
+    /// is not a permutation of the columns is refused.
+    #[test]
+    fn any_elimination_order_solves_the_same_qp() {
+        let (p, q, a, b) = random_qp(7, &[0.3, -1.2, 0.8, 2.1, -0.4, 1.7, 0.9]);
+        let mut amd = ReducedQp::new(&p, &a).unwrap();
+        let want = amd
+            .solve(&p.nzval, &q, &a.nzval, &b, 60, 1e-9, Start::Cold)
+            .unwrap();
+        let reversed: Vec<usize> = (0..7).rev().collect();
+        let interleaved = [0, 6, 1, 5, 2, 4, 3];
+        for order in [&reversed[..], &interleaved[..]] {
+            let mut qp = ReducedQp::with_ordering(&p, &a, Some(order)).unwrap();
+            let got = qp
+                .solve(&p.nzval, &q, &a.nzval, &b, 60, 1e-9, Start::Cold)
+                .unwrap();
+            for (g, w) in got.x.iter().zip(&want.x) {
+                assert!(
+                    (g - w).abs() <= 1e-7 * (1.0 + w.abs()),
+                    "{order:?}: {g} vs {w}"
+                );
+            }
+        }
+        for bad in [
+            &[0, 1, 2, 3, 4, 5][..],
+            &[0, 1, 2, 3, 4, 5, 5],
+            &[0, 1, 2, 3, 4, 5, 7],
+        ] {
+            assert!(
+                ReducedQp::with_ordering(&p, &a, Some(bad)).is_none(),
+                "{bad:?}"
+            );
+        }
+    }
+
     #[test]
     fn load_start_checks_its_input() {
         let seed: Vec<f64> = (0..23)

@@ -542,6 +542,20 @@ impl Layout {
     }
 }
 
+impl Layout {
+    /// The elimination order of the reduced solver's columns: every battery and envelope
+    /// column first, then the speeds in time order (the equality's row comes last).
+    /// Each battery or envelope column couples only the speeds of its step's rows, which
+    /// `P` and the rows themselves already couple with each other, and the speeds form a
+    /// band; so this order adds no fill beyond the band, with or without the penalty's
+    /// window, and needs no ordering analysis at each new horizon. (At N = 300 its factor
+    /// has 1 793 nonzeros without the penalty and 5 333 with a 1 s window; approximate
+    /// minimum degree found 1 793 and 5 337.)
+    fn elimination_order(&self) -> Vec<usize> {
+        (self.nd..self.cols).chain(0..self.nd).collect()
+    }
+}
+
 /// The QP workspace: a Clarabel solver built once for a given N and penalty window.
 struct Workspace {
     layout: Layout,
@@ -1055,7 +1069,11 @@ impl Sqp {
         let lay = &ws.layout;
         if self.settings.qp_solver == QpSolver::Reduced {
             if ws.reduced.is_none() {
-                ws.reduced = Some(ReducedQp::new(&lay.p_csc, &lay.a_csc)?);
+                ws.reduced = Some(ReducedQp::with_ordering(
+                    &lay.p_csc,
+                    &lay.a_csc,
+                    Some(&lay.elimination_order()),
+                )?);
             }
             let reduced = ws.reduced.as_mut()?;
             let start = match start {
@@ -1670,6 +1688,24 @@ mod workspace_tests {
                     lay.r_tnn,
                 ];
                 assert_eq!(starts, want, "N = {n}, window {k_pen}");
+            }
+        }
+    }
+
+    /// The reduced solver's elimination order adds no fill: its factor has exactly the
+    /// off-diagonal entries of the reduced matrix, for any N and penalty window.
+    #[test]
+    fn elimination_order_adds_no_fill() {
+        for n in [2usize, 3, 17, 300] {
+            for k_pen in [0usize, 2, 5] {
+                let lay = Layout::new(n, k_pen);
+                let order = lay.elimination_order();
+                let mut sorted = order.clone();
+                sorted.sort_unstable();
+                assert_eq!(sorted, (0..lay.cols).collect::<Vec<_>>());
+                let qp = ReducedQp::with_ordering(&lay.p_csc, &lay.a_csc, Some(&order)).unwrap();
+                let (reduced, factor) = qp.nonzeros();
+                assert_eq!(factor, reduced - (lay.cols + 1), "N = {n}, window {k_pen}");
             }
         }
     }
