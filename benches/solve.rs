@@ -3,7 +3,8 @@
 //! `speed_advisor::qp`). Cold: the full planner (DP seeds + SQP). Warm: re-planning after a 0.1 s
 //! shift from the previous plan. Warm-aligned: re-planning one step later on the same
 //! grid, as the advisor does; aligned-sequence: 20 such re-plans in a row, each on a new
-//! N (time per re-plan). Held: the advisor's hold of the plan one step later
+//! N (time per re-plan), the vehicle on the cold plan; followed-sequence: the same with
+//! the vehicle on the latest re-plan, as when the driver follows the advice. Held: the advisor's hold of the plan one step later
 //! (`planner::held`), on the plan and 0.5 m ahead of it.
 //!
 //! Run: `cargo bench --bench solve` (criterion; medians in target/criterion).
@@ -12,7 +13,7 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Samplin
 use speed_advisor::map::Powertrain;
 use speed_advisor::planner::{held, Planner};
 use speed_advisor::problem::{Grid, Problem, Request};
-use speed_advisor::sqp::{NoClock, QpSolver, SqpSettings};
+use speed_advisor::sqp::{NoClock, QpSolver, SqpResult, SqpSettings};
 use speed_advisor::Vehicle;
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -57,6 +58,28 @@ fn shifted(p: &Problem, plan: &speed_advisor::SpeedProfile) -> Problem {
     req.v0_mps = plan.speed_at(shift);
     req.grid = Grid::Steps(p.n_steps);
     Problem::new(p.vehicle.clone(), p.powertrain.clone(), req).unwrap()
+}
+
+/// Time per re-plan of `iters` passes over `sequence`, each re-plan `dt` after the one
+/// before and starting from it, the first from `cold`.
+fn per_replan(
+    iters: u64,
+    planner: &mut Planner,
+    cold: &SqpResult,
+    sequence: &[Problem],
+    dt: f64,
+) -> Duration {
+    let mut total = Duration::ZERO;
+    for _ in 0..iters {
+        let mut last = cold.clone();
+        let t = Instant::now();
+        for pk in sequence {
+            last = planner.replan(pk, &last, dt, &NoClock).result;
+        }
+        total += t.elapsed();
+        black_box(&last);
+    }
+    total / sequence.len() as u32
 }
 
 fn bench(c: &mut Criterion) {
@@ -126,19 +149,21 @@ fn bench(c: &mut Criterion) {
                     .map(|k| steps_later(&p, &cold.profile, k))
                     .collect();
                 group.bench_function(BenchmarkId::new(name("aligned-sequence"), map), |b| {
-                    b.iter_custom(|iters| {
-                        let mut total = Duration::ZERO;
-                        for _ in 0..iters {
-                            let mut last = cold.clone();
-                            let t = Instant::now();
-                            for pk in &sequence {
-                                last = planner.replan(pk, &last, dt, &NoClock).result;
-                            }
-                            total += t.elapsed();
-                            black_box(&last);
-                        }
-                        total / ALIGNED_SEQUENCE as u32
-                    })
+                    b.iter_custom(|iters| per_replan(iters, &mut planner, &cold, &sequence, dt))
+                });
+                // The same with the vehicle on the latest re-plan: each problem is one step
+                // later along the plan before it (found once; the re-plans are
+                // deterministic, so every timed pass meets the same problems).
+                let mut followed = Vec::with_capacity(ALIGNED_SEQUENCE);
+                let mut last = cold.clone();
+                let mut pk = p.clone();
+                for _ in 0..ALIGNED_SEQUENCE {
+                    pk = one_step_later(&pk, &last.profile);
+                    last = planner.replan(&pk, &last, dt, &NoClock).result;
+                    followed.push(pk.clone());
+                }
+                group.bench_function(BenchmarkId::new(name("followed-sequence"), map), |b| {
+                    b.iter_custom(|iters| per_replan(iters, &mut planner, &cold, &followed, dt))
                 });
                 prev.get_or_insert(cold);
             }
