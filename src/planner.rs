@@ -207,13 +207,37 @@ pub fn feasible_seed(problem: &Problem) -> SpeedProfile {
     SpeedProfile::new(problem.dt_s, speeds)
 }
 
-/// The guess a warm start begins from: `previous` from `shift_s` seconds on, sampled on
-/// the problem's grid, starting at the problem's `v_0` and ending at rest.
+/// The guess a warm start begins from: `previous` from `shift_s` seconds on, on the
+/// problem's grid, starting at the problem's `v_0` and ending at rest. When the grid is
+/// the old one whole steps on up to a re-timing ([`sqp::whole_step_shift`]: the
+/// advisor's re-plan on a real clock, its steps not quite Δt or its timer a few
+/// milliseconds late) node `k` takes the old node `k + m`, so that the guess is the
+/// plan's tail, whose QP iterate moves along with it ([`Multipliers::shifted`]);
+/// otherwise the old profile is sampled at the new nodes' times. (On an exactly aligned
+/// grid both are the same.)
+///
+/// Sampling a pulse-and-glide plan a fraction of a step off its nodes smears each pulse
+/// over the steps that straddle its ends: `tests/warm_start.rs` re-plans 2 ms late on
+/// steps of 0.498 s took 2–13 SQP iterations from the sampled guess and 1–2 from the
+/// tail.
 pub fn shifted_guess(problem: &Problem, previous: &SpeedProfile, shift_s: f64) -> SpeedProfile {
     let n = problem.n_steps;
-    let mut speeds: Vec<f64> = (0..=n)
-        .map(|k| previous.speed_at(shift_s + k as f64 * problem.dt_s))
-        .collect();
+    let old = &previous.speeds_mps;
+    let whole = old.len().checked_sub(1).and_then(|old_n| {
+        sqp::whole_step_shift(
+            shift_s / previous.dt_s,
+            old_n,
+            previous.dt_s,
+            problem.dt_s,
+            n,
+        )
+    });
+    let mut speeds: Vec<f64> = match whole {
+        Some(m) => old[m..].to_vec(),
+        None => (0..=n)
+            .map(|k| previous.speed_at(shift_s + k as f64 * problem.dt_s))
+            .collect(),
+    };
     speeds[0] = problem.v0_mps();
     speeds[n] = 0.0;
     SpeedProfile::new(problem.dt_s, speeds)

@@ -273,9 +273,49 @@ impl QpIterate {
     }
 }
 
+/// Largest relative difference of the step lengths for which a new grid still counts as
+/// the old one moved on by whole steps ([`whole_step_shift`]).
+pub const RETIME_TOL: f64 = 0.05;
+
+/// Largest distance, in old steps, of a shift from a whole number of steps for which the
+/// new grid still counts as the old one moved on by whole steps ([`whole_step_shift`]).
+/// A timer's jitter is a few thousandths of a step; a re-plan at the advisor's 0.1 s
+/// status tick, a fifth of a 0.5 s step off, is not a shift by whole steps (the plan
+/// sampled in time is its guess, as before).
+pub const SHIFT_TOL_STEPS: f64 = 0.05;
+
+/// The whole number of steps `m` by which a grid of `n` steps of `new_dt` is a grid of
+/// `old_n` steps of `old_dt` moved on `shift_steps` (fractional) old steps later, up to a
+/// re-timing: `m = old_n − n`, within [`SHIFT_TOL_STEPS`] of `shift_steps`, and the
+/// step lengths differ by at most [`RETIME_TOL`]. Node `k` of the new grid is then node
+/// `k + m` of the old one, its time moved by at most that fraction of a step (most at the
+/// start, none at the end). `None` otherwise.
+///
+/// This is the advisor's re-plan: it re-plans every Δt, the horizon's end stays put and
+/// its N is the rounded remaining time over Δt, so its steps are Δt only when the
+/// remaining time is a whole number of Δt, and a re-plan a little late or early (a
+/// timer's jitter) is a fraction of a step off. Before, only an exact match of the grids
+/// counted, so a node on a real clock, or given a stop whose time is not a whole number
+/// of Δt, never started a re-plan from the plan's QP iterate.
+pub fn whole_step_shift(
+    shift_steps: f64,
+    old_n: usize,
+    old_dt: f64,
+    new_dt: f64,
+    n: usize,
+) -> Option<usize> {
+    let m = old_n.checked_sub(n)?;
+    ((shift_steps - m as f64).abs() <= SHIFT_TOL_STEPS
+        && (new_dt - old_dt).abs() <= RETIME_TOL * old_dt)
+        .then_some(m)
+}
+
 impl Multipliers {
-    /// Resamples per-step multipliers to `n` steps by nearest step in normalized time,
-    /// skipping the first `shift_steps` (fractional) steps of the old grid.
+    /// Resamples per-step multipliers to `n` steps of `new_dt` by nearest step in time,
+    /// skipping the first `shift_steps` (fractional) steps of the old grid. The QP
+    /// iterate moves along by whole steps, and only when the new grid is the old one
+    /// whole steps on ([`whole_step_shift`]); it is a start point for the interior point,
+    /// so a re-timing by a fraction of a step does not make it worse than a cold start.
     pub fn shifted(&self, shift_steps: f64, old_dt: f64, new_dt: f64, n: usize) -> Multipliers {
         let m = self.branch.len();
         if m == 0 {
@@ -285,16 +325,11 @@ impl Multipliers {
             let t = shift_steps * old_dt + (k as f64 + 0.5) * new_dt;
             ((t / old_dt).floor() as usize).min(m - 1)
         };
-        // The QP iterate moves along only onto the same grid, whole steps later.
-        let whole = shift_steps.round();
-        let aligned = (shift_steps - whole).abs() <= 1e-6
-            && whole >= 0.0
-            && (old_dt - new_dt).abs() <= 1e-9 * old_dt;
         let qp = self
             .qp
             .as_ref()
-            .filter(|_| aligned)
-            .and_then(|it| it.shifted(whole as usize))
+            .zip(whole_step_shift(shift_steps, m, old_dt, new_dt, n))
+            .and_then(|(it, w)| it.shifted(w))
             .filter(|it| it.n == n);
         Multipliers {
             branch: (0..n).map(|k| self.branch[pick(k)]).collect(),
@@ -1711,7 +1746,8 @@ mod workspace_tests {
     }
 
     /// A shift by k steps drops the first k entries of every group (the distance row
-    /// whole), and moves along only onto the same grid, whole steps later.
+    /// whole), and moves along only onto the old grid whole steps later, to within
+    /// [`SHIFT_TOL_STEPS`] of a step and [`RETIME_TOL`] of its length.
     #[test]
     fn qp_iterate_shifts_by_whole_steps_only() {
         let n = 6;
@@ -1751,9 +1787,13 @@ mod workspace_tests {
             envelope: vec![[0.0; 4]; n],
             qp: Some(it),
         };
-        assert_eq!(mult.shifted(2.0, 0.5, 0.5, 4).qp, Some(moved));
-        // Not whole steps, another grid, or another N: the iterate is dropped.
-        assert_eq!(mult.shifted(1.5, 0.5, 0.5, 4).qp, None);
+        assert_eq!(mult.shifted(2.0, 0.5, 0.5, 4).qp, Some(moved.clone()));
+        // A timer's jitter and steps re-timed by a few per cent: still two steps on.
+        assert_eq!(mult.shifted(2.01, 0.5, 0.51, 4).qp, Some(moved.clone()));
+        assert_eq!(mult.shifted(1.96, 0.5, 0.49, 4).qp, Some(moved));
+        // A fifth of a step off whole steps, steps 20 % longer, or a grid that is not the
+        // old one whole steps on: the iterate is dropped.
+        assert_eq!(mult.shifted(1.8, 0.5, 0.5, 4).qp, None);
         assert_eq!(mult.shifted(2.0, 0.5, 0.4, 4).qp, None);
         assert_eq!(mult.shifted(2.0, 0.5, 0.5, 5).qp, None);
     }

@@ -95,8 +95,9 @@ const GUESS_TEXT: &str =
 and projected onto the linear constraints; the fastest/slowest blend if the DP finds no path.";
 
 const WARM_GUESS_TEXT: &str =
-    "The cold plan (sqp-cold) from t = shift_s on, resampled to the shifted problem's \
-grid, with v_0 = the plan's speed at shift_s and v_N = 0 (the guess Planner::replan starts from).";
+    "The cold plan (sqp-cold) from t = shift_s on, on the shifted problem's grid (node by \
+node when that grid is the plan's own whole steps on to within 5 % of a step, else resampled in \
+time), with v_0 = the plan's speed at shift_s and v_N = 0 (the guess Planner::replan starts from).";
 
 /// Median of a non-empty list.
 fn median(xs: &[f64]) -> f64 {
