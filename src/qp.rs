@@ -35,10 +35,11 @@
 //! pattern is fixed by the QP layout: it is analysed once and each iteration only
 //! refactors. The elimination order is approximate minimum degree by default, or given
 //! by a caller that knows the structure ([`ReducedQp::with_ordering`]; the SQP's order
-//! adds no fill at all, and the advisor analyses a new horizon at every re-plan). The normal equations square the condition number of the
-//! full system; a small static regularization `δ` (and QDLDL's dynamic one) keep the
-//! factorization defined, and each iterate's residuals are recomputed from the data, so
-//! the inexact steps do not bias the solution.
+//! adds no fill at all, and the advisor analyses a new horizon at every re-plan). The
+//! normal equations square the condition number of the full system; a small static
+//! regularization `δ` (and QDLDL's dynamic one) keep the factorization defined, and each
+//! iterate's residuals are recomputed from the data, so the inexact steps do not bias
+//! the solution.
 //!
 //! # Warm start
 //! The SQP's successive QPs differ only by the point of linearization and the trust
@@ -214,10 +215,9 @@ impl ReducedQp {
     /// [`ReducedQp::new`] with the elimination order of the primal columns given:
     /// `order[i]` is the column eliminated `i`-th (a permutation of `0..n`), and the
     /// equality's row of the reduced matrix comes last. A caller that knows the
-    /// structure can skip the ordering's analysis: the SQP's QPs are banded in time, so
-    /// taking each step's columns together needs no search (and at every re-plan the
-    /// horizon, and so the pattern, is new). `None` also if `order` is not a
-    /// permutation of `0..n`.
+    /// structure can skip the ordering's analysis, which matters when patterns are new
+    /// often (the advisor's horizon, and so the pattern, is new at every re-plan). `None`
+    /// also if `order` is not a permutation of `0..n`.
     pub fn with_ordering(
         p: &CscMatrix<f64>,
         a: &CscMatrix<f64>,
@@ -970,8 +970,6 @@ mod tests {
         assert_eq!(again.iterations, cold.iterations);
     }
 
-    /// A start of the wrong length or with a non-finite value is refused and changes
-    /// nothing; a fitting one is what the next warm solve starts from.
     /// A given elimination order solves the same QP as the default one; an order that
     /// is not a permutation of the columns is refused.
     #[test]
@@ -1007,6 +1005,8 @@ mod tests {
         }
     }
 
+    /// A start of the wrong length or with a non-finite value is refused and changes
+    /// nothing; a fitting one is what the next warm solve starts from.
     #[test]
     fn load_start_checks_its_input() {
         let seed: Vec<f64> = (0..23)

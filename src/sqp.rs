@@ -575,9 +575,7 @@ impl Layout {
             p_csc,
         }
     }
-}
 
-impl Layout {
     /// The elimination order of the reduced solver's columns: every battery and envelope
     /// column first, then the speeds in time order (the equality's row comes last).
     /// Each battery or envelope column couples only the speeds of its step's rows, which
