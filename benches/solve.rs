@@ -4,8 +4,9 @@
 //! shift from the previous plan. Warm-aligned: re-planning one step later on the same
 //! grid, as the advisor does; aligned-sequence: 20 such re-plans in a row, each on a new
 //! N (time per re-plan), the vehicle on the cold plan; followed-sequence: the same with
-//! the vehicle on the latest re-plan, as when the driver follows the advice. Held: the advisor's hold of the plan one step later
-//! (`planner::held`), on the plan and 0.5 m ahead of it.
+//! the vehicle on the latest re-plan, as when the driver follows the advice. Held: the
+//! advisor's hold of the plan one step later (`planner::held`), on the plan and 0.5 m
+//! ahead of it.
 //!
 //! Run: `cargo bench --bench solve` (criterion; medians in target/criterion).
 

@@ -139,6 +139,8 @@ fn replan_a_fraction_of_a_step_off_the_grid_starts_from_the_plan_before() {
             "the grid is not Δt: {}",
             p2.dt_s
         );
+        let guess = speed_advisor::planner::shifted_guess(&p2, &cold.profile, shift);
+        assert_eq!(guess.speeds_mps[1..], cold.profile.speeds_mps[2..]);
         (req, shift)
     });
 }
