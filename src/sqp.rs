@@ -43,6 +43,24 @@
 //! the branch and envelope rows at `v`, envelope violation), or reports why not in
 //! [`SqpStatus`].
 //!
+//! On some paths the KKT residual stays above tolerance while the merit falls by parts
+//! per million per iteration: vehicle 1 / map type 5 / 2100 m (N = 300) polished from a
+//! pulse-and-glide seed takes 190 steps of about 2·10⁻⁵ m/s inside the trust region, each
+//! lowering the merit by 4·10⁻⁵ kJ, with the actual decrease twice the predicted (the
+//! model is far more curved along the step than the merit), to the iteration limit. A
+//! run whose merit fell by less than [`SqpSettings::tol_stagnation`] (relative) over its
+//! last [`SqpSettings::stagnation_window`] accepted iterations stops as
+//! [`SqpStatus::Stagnated`]. Measured on the 120 problems of the peer sweep with 10
+//! iterations and 10⁻⁵, the cold planner with either QP solver: no plan's energy moved
+//! by more than 0.011 %, and the plans took 7 % (Clarabel) and 9 % (reduced) fewer SQP
+//! iterations. The stop can also end a slow stretch that a run would later leave: from
+//! the 6-pulse seed of vehicle 1 / map type 2 / 2100 m (N = 100) it stops at 1295.06 kWs,
+//! where 200 iterations without it reach 1282.95 (0.94 % lower); the cold start's other
+//! candidates covered that on all 120 problems. (Doubling such steps while the merit
+//! falls, a line search along the QP step, ended the first run 0.03 % lower in 25
+//! iterations, but moved three of the 120 cold plans by more than 0.1 % — one lower, two
+//! higher by 0.38 % and 0.42 % — for 4 % fewer iterations; not adopted.)
+//!
 //! # Requirements on the problem
 //! The start point must satisfy the linear constraints; [`project`] makes any guess do so.
 //!
@@ -106,6 +124,12 @@ pub struct SqpSettings {
     pub hessian_floor: f64,
     /// Convexify with ρ·∇c∇cᵀ of the active constraints before the modified Cholesky.
     pub hessian_augment: bool,
+    /// Accepted iterations over which [`SqpSettings::tol_stagnation`] is measured; 0
+    /// turns the test off.
+    pub stagnation_window: usize,
+    /// Relative decrease of the merit over the last [`SqpSettings::stagnation_window`]
+    /// accepted iterations below which the run stops as [`SqpStatus::Stagnated`].
+    pub tol_stagnation: f64,
     /// Iteration limit of each QP.
     pub qp_max_iter: u32,
     /// The solver of each QP.
@@ -128,6 +152,8 @@ impl Default for SqpSettings {
             penalty_nu: 1e3,
             hessian_floor: 1e-6,
             hessian_augment: true,
+            stagnation_window: 10,
+            tol_stagnation: 1e-5,
             qp_max_iter: 60,
             qp_solver: QpSolver::Clarabel,
             time_budget: None,
@@ -186,6 +212,12 @@ pub enum SqpStatus {
     Stalled,
     /// The time budget ran out; returned as for `MaxIterations`.
     TimeBudget,
+    /// The merit fell by less than [`SqpSettings::tol_stagnation`] (relative) over the
+    /// last [`SqpSettings::stagnation_window`] accepted iterations while the KKT residual
+    /// stayed above tolerance: the energy has converged to that precision, the
+    /// multipliers have not (degenerate optima, e.g. eq. 10's two branches active
+    /// together, where the trust-region steps shrink without end).
+    Stagnated,
     /// A QP failed (numerical error); the last accepted iterate is returned.
     QpFailed,
 }
@@ -198,6 +230,7 @@ impl SqpStatus {
             SqpStatus::MaxIterations => "MaxIterations",
             SqpStatus::Stalled => "Stalled",
             SqpStatus::TimeBudget => "TimeBudget",
+            SqpStatus::Stagnated => "Stagnated",
             SqpStatus::QpFailed => "QpFailed",
         }
     }
@@ -1242,6 +1275,8 @@ impl Sqp {
         let within = |lin: &Linearization| lin.env.iter().all(|&c| c <= ENVELOPE_FEASIBLE);
         let mut best_within: Option<(f64, Vec<f64>, Multipliers)> =
             within(&lin).then(|| (phi, v.clone(), mult.clone()));
+        // The merit at the start and after each accepted iteration.
+        let mut accepted_merits = vec![phi];
         while iterations < self.settings.max_iter {
             if let Some(budget) = self.settings.time_budget {
                 if clock.elapsed().saturating_sub(t_start) >= budget {
@@ -1393,6 +1428,15 @@ impl Sqp {
                     radius = (radius * 2.0).min(problem.v_max_mps);
                 } else if rho < 0.25 {
                     radius = (0.5 * dnorm).max(self.settings.tr_min_mps);
+                }
+                accepted_merits.push(phi);
+                let w = self.settings.stagnation_window;
+                if w > 0 && accepted_merits.len() > w {
+                    let before = accepted_merits[accepted_merits.len() - 1 - w];
+                    if before - phi <= self.settings.tol_stagnation * phi.abs().max(1.0) {
+                        status = SqpStatus::Stagnated;
+                        break;
+                    }
                 }
             } else {
                 radius = 0.25 * dnorm;

@@ -1,0 +1,55 @@
+//! The SQP's stagnation stop: a run whose merit has stopped falling ends there, as
+//! [`SqpStatus::Stagnated`], instead of crawling to the iteration limit.
+
+mod common;
+use common::*;
+use speed_advisor::planner::{Planner, PULSE_COUNTS};
+use speed_advisor::sqp::{SqpSettings, SqpStatus};
+
+/// Vehicle 1 / map type 5 / 2100 m at 7 m/s, N = 300, polished from the 12-pulse
+/// pulse-and-glide seed: without the stop the run crawls (steps of about 2·10⁻⁵ m/s,
+/// each lowering the merit by 4·10⁻⁵ kJ) to the 200-iteration limit. With it the run
+/// ends within 30 iterations, inside every constraint, at an energy within 10⁻⁴ of where
+/// the limit leaves the crawl, and the last window's decrease is below the tolerance.
+#[test]
+fn a_crawling_polish_stops_stagnated_near_where_the_limit_would_leave_it() {
+    let p = problem("type1", "type5", 2100.0, 7.0, 300);
+    assert!(PULSE_COUNTS.contains(&12));
+    let seed = p.pulse_and_glide(12, 1.0).expect("a 12-pulse seed");
+    let settings = SqpSettings::default();
+    let stopped = Planner::new(settings.clone()).polish(&p, &seed).result;
+    let crawled = Planner::new(SqpSettings {
+        stagnation_window: 0,
+        ..settings.clone()
+    })
+    .polish(&p, &seed)
+    .result;
+    assert_eq!(crawled.status, SqpStatus::MaxIterations);
+    assert_eq!(crawled.iterations, settings.max_iter);
+    assert_eq!(stopped.status, SqpStatus::Stagnated);
+    assert!(
+        stopped.iterations <= 30,
+        "{} iterations",
+        stopped.iterations
+    );
+    assert!(p.constraint_violation(&stopped.profile).is_feasible(1e-6));
+    let (e_stop, e_crawl) = (stopped.energy.total_j, crawled.energy.total_j);
+    assert!(e_crawl <= e_stop, "{e_crawl} vs {e_stop}");
+    assert!(e_stop - e_crawl <= 1e-4 * e_crawl, "{e_stop} vs {e_crawl}");
+    // Both runs are the same up to the stop.
+    let k = stopped.record.len();
+    for (a, b) in stopped.record.iter().zip(&crawled.record).take(k) {
+        assert_eq!(a.merit_kj, b.merit_kj);
+    }
+    // The window before the stop: its last `w` accepted iterations lowered the merit by
+    // less than the tolerance, and the merit after the last step is the plan's.
+    let accepted: Vec<_> = stopped.record.iter().filter(|r| r.accepted).collect();
+    let w = settings.stagnation_window;
+    assert!(accepted.len() >= w);
+    let last = accepted.last().unwrap();
+    let end_kj = last.merit_kj - last.actual_kj;
+    assert!((end_kj - e_stop / 1e3).abs() <= 1e-9 * end_kj);
+    let start_kj = accepted[accepted.len() - w].merit_kj;
+    assert!(start_kj - end_kj <= settings.tol_stagnation * end_kj);
+    assert!(start_kj >= end_kj);
+}
