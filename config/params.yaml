@@ -17,7 +17,7 @@ speed_advisor:
     hold_speed_tol_mps: 0.2      # re-plans keep the solved plan while the speed is within this of it (0: always solve)
     hold_distance_tol_m: 2.0     # ... and the distance to go within this
     max_hold_s: 5.0              # ... for at most this long, s
-    qp_solver: clarabel          # QP solver of the SQP: clarabel, or reduced (README: the optimizer)
+    qp_solver: reduced           # QP solver of the SQP: reduced, or clarabel (launch_notes.md)
     diagnostics_period_s: 1.0
     frame_id: base_link
     vehicle_state_type: speed_advisor_msgs/VehicleState   # or nav_msgs/Odometry

@@ -145,7 +145,11 @@ pub struct AdvisorConfig {
     /// (the optimal plan brakes at the limit at the end, so tracking errors of a few
     /// centimetres make the exact target infeasible), s.
     pub arrival_slack_s: f64,
-    /// The solver of the SQP's QPs.
+    /// The solver of the SQP's QPs: [`QpSolver::Reduced`] by default, because a re-plan
+    /// must fit its period and the reduced solver is the faster one (2.5× on the peer
+    /// sweep's cold plans) and the only one whose re-plan starts its first QP from the
+    /// plan before (README, *The optimizer*). The command line's `solve`, `study` and
+    /// `export` keep Clarabel, the reference solver of the README's tables.
     pub qp_solver: QpSolver,
 }
 
@@ -167,7 +171,7 @@ impl Default for AdvisorConfig {
             arrival_tolerance_m: 2.0,
             passed_tolerance_m: 5.0,
             arrival_slack_s: 1.0,
-            qp_solver: QpSolver::Clarabel,
+            qp_solver: QpSolver::Reduced,
         }
     }
 }

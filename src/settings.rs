@@ -218,10 +218,10 @@ mod tests {
         let a = RosArgs::parse(&["-p".into(), "vehicle_state_type:=x/Y".into()]).unwrap();
         let e = NodeSettings::from_args(&a).unwrap_err().to_string();
         assert!(e.contains("vehicle_state_type") && e.contains("x/Y"), "{e}");
-        assert_eq!(s.advisor.qp_solver, QpSolver::Clarabel);
-        let a = RosArgs::parse(&["-p".into(), "qp_solver:=reduced".into()]).unwrap();
-        let s = NodeSettings::from_args(&a).unwrap();
         assert_eq!(s.advisor.qp_solver, QpSolver::Reduced);
+        let a = RosArgs::parse(&["-p".into(), "qp_solver:=clarabel".into()]).unwrap();
+        let s = NodeSettings::from_args(&a).unwrap();
+        assert_eq!(s.advisor.qp_solver, QpSolver::Clarabel);
         let a = RosArgs::parse(&["-p".into(), "qp_solver:=osqp".into()]).unwrap();
         let e = NodeSettings::from_args(&a).unwrap_err().to_string();
         assert!(e.contains("qp_solver") && e.contains("osqp"), "{e}");
