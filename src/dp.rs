@@ -25,6 +25,12 @@ use crate::profile::SpeedProfile;
 /// 800 nodes, 195 MB while the DP runs; longer problems get stages of several steps.
 pub const PER_STEP_MAX_STAGES: usize = 300;
 
+/// Speed step of [`DpSettings::glide_resolving`], m/s.
+pub const GLIDE_SPEED_STEP_MPS: f64 = 0.1;
+
+/// Most steps of a problem that [`DpSettings::glide_resolving`] seeds.
+pub const GLIDE_MAX_STAGES: usize = 150;
+
 /// DP grid settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DpSettings {
@@ -59,6 +65,30 @@ impl DpSettings {
             speed_step_mps: 0.2,
             distance_nodes: 800,
         }
+    }
+
+    /// One stage per problem step on a fine speed grid, [`GLIDE_SPEED_STEP_MPS`], with 200
+    /// distance nodes — only where a step is long enough for coasting at the average
+    /// speed to lose at least one speed step ([`Problem::coast_next`]), so that the DP can
+    /// represent a glide, and the problem has at most [`GLIDE_MAX_STAGES`] steps; `None`
+    /// elsewhere.
+    ///
+    /// Measured on the peer sweep's misses at N = 100 (7 problems, 700 and 2100 m, steps
+    /// of 1–3 s, where the planner ended 0.17–2.42 % above the polished fine oracle): this
+    /// seed, polished, ended 1.17 % below the best known to 0.56 % above it (−0.14,
+    /// −0.04, +0.03, −0.10, −1.17, +0.56 and +0.24 %), in 0.15–0.27 s of DP. The speed
+    /// step is what matters: with Δv = 0.2 m/s and 800 nodes the same seeds ended 0.73–
+    /// 4.66 % above. At N = 300 (steps of 0.7–1 s, coasting losing 0.08–0.12 m/s per step)
+    /// the same grid polished to 0.8–47 % above the best on the 10 misses there, also on
+    /// 2100 m at 7 m/s, whose 1 s steps pass the first test (hence the cap on stages).
+    pub fn glide_resolving(problem: &Problem) -> Option<Self> {
+        let v = problem.distance_m() / problem.duration_s();
+        let drop = v - problem.coast_next(v, problem.dt_s);
+        (drop >= GLIDE_SPEED_STEP_MPS && problem.n_steps <= GLIDE_MAX_STAGES).then_some(Self {
+            stages: problem.n_steps,
+            speed_step_mps: GLIDE_SPEED_STEP_MPS,
+            distance_nodes: 200,
+        })
     }
 
     /// The fine grid used as the test oracle: one stage per problem step, Δv = 0.1 m/s,
@@ -244,4 +274,43 @@ pub fn solve(problem: &Problem, settings: &DpSettings) -> Option<DpSolution> {
         profile,
         energy_j,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::Powertrain;
+    use crate::problem::Request;
+    use crate::Vehicle;
+
+    fn problem(x: f64, v: f64, n: usize) -> Problem {
+        let car = Vehicle::load("type1").unwrap();
+        let pt = Powertrain::load("type5", &car.motor).unwrap();
+        Problem::new(car, pt, Request::stop_to_stop(x, v).with_steps(n)).unwrap()
+    }
+
+    /// The glide-resolving grid seeds only problems whose steps let coasting lose a speed
+    /// step, and at most [`GLIDE_MAX_STAGES`] of them: 2100 m at N = 100 (3 s steps) and
+    /// 700 m (1 s) yes; 350 m at N = 100 (0.5 s steps) and 2100 m at N = 300 (1 s steps,
+    /// too many of them) no.
+    #[test]
+    fn glide_resolving_grid_needs_long_steps_and_few_of_them() {
+        for (x, n, seeded) in [
+            (2100.0, 100, true),
+            (700.0, 100, true),
+            (350.0, 100, false),
+            (2100.0, 300, false),
+        ] {
+            let p = problem(x, 7.0, n);
+            let s = DpSettings::glide_resolving(&p);
+            assert_eq!(s.is_some(), seeded, "{x} m, N = {n}");
+            let drop = 7.0 - p.coast_next(7.0, p.dt_s);
+            assert_eq!(drop >= GLIDE_SPEED_STEP_MPS, seeded || n > GLIDE_MAX_STAGES);
+            if let Some(s) = s {
+                assert_eq!(s.stages, n);
+                assert_eq!(s.speed_step_mps, GLIDE_SPEED_STEP_MPS);
+                assert!(solve(&p, &s).is_some_and(|sol| sol.distance_error_m.abs() < 10.0));
+            }
+        }
+    }
 }

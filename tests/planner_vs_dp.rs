@@ -4,7 +4,8 @@
 //!   distance nodes) at N = 50, where it is *not* one of the planner's seeds (the planner
 //!   seeds from it only on grids at least three times finer than its coarse DP's stages);
 //! - the fine DP oracle ([`DpSettings::fine`]: Δv = 0.1 m/s, 1600 distance nodes), twice
-//!   as fine again, never a seed of the planner.
+//!   as fine again, never a seed of the planner (its glide-resolving seed,
+//!   [`DpSettings::glide_resolving`], has the same speed step on 200 distance nodes).
 //!
 //! The planner must be no worse than the polished reference + 0.1 % and never above the
 //! raw fine DP path.
@@ -56,6 +57,34 @@ fn planner_matches_per_step_dp_350m() {
 fn planner_matches_fine_oracle() {
     compare(350.0, 7.0, 50, DpSettings::fine);
     compare(2100.0, 7.0, 300, DpSettings::fine);
+}
+
+/// Where the planner seeds from a glide-resolving DP (N = 100, steps of 1–3 s), it is
+/// within 0.1 % of the polished fine oracle on three problems where it had been 0.38–1.2 %
+/// above the best any solver of the peer sweep found (vehicle 1 / map type 2 / 2100 m at
+/// 7 m/s, type 3 / 2100 m at 10 m/s, type 5 / 700 m at 7 m/s).
+#[test]
+fn planner_matches_fine_oracle_on_long_steps() {
+    let mut failures = Vec::new();
+    for (map, x, v) in [
+        ("type2", 2100.0, 7.0),
+        ("type3", 2100.0, 10.0),
+        ("type5", 700.0, 7.0),
+    ] {
+        let p = problem("type1", map, x, v, 100);
+        assert!(DpSettings::glide_resolving(&p).is_some());
+        let mut planner = Planner::default();
+        let plan = planner.plan(&p).result.energy.total_j;
+        let dp = dp::solve(&p, &DpSettings::fine(&p)).expect("the fine DP finds a path");
+        let polished = planner.polish(&p, &dp.profile).result.energy.total_j;
+        eprintln!("type1/{map} {x} m @ {v}: planner {plan:.0} J, polished oracle {polished:.0} J");
+        if plan > polished * 1.001 {
+            failures.push(format!(
+                "type1/{map} {x} m: planner {plan:.0} J, polished {polished:.0} J"
+            ));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
 }
 
 /// What does hold: the planner is never above the raw fine DP path, on every map and
