@@ -282,7 +282,8 @@ impl Planner {
 
     /// Cold start: coarse DPs and pulse-and-glide profiles (hard and soft launches) → each
     /// screened by the SQP on a coarse grid → the best of each of the three families
-    /// polished on the problem's grid, with the DP path and a pulse-and-glide seed
+    /// polished on the problem's grid, with the DP path, a pulse-and-glide seed and (on
+    /// long steps, [`DpSettings::glide_resolving`]) a per-step DP on a fine speed grid
     /// polished there directly; the best is kept.
     pub fn plan(&mut self, problem: &Problem) -> Plan {
         self.plan_with_clock(problem, &NoClock)
