@@ -47,13 +47,15 @@ fn planner_matches_per_step_dp_350m() {
     compare(350.0, 7.0, 50, DpSettings::per_step);
 }
 
-// Not met (measured at `1137827`): against the fine oracle the planner is above the
-// polished oracle on vehicle 1 / map type 5 at 350 m (114.04 against 113.02 kJ, 0.9 %),
-// and at 2100 m on vehicle 1 / maps type 2, 3, 5 (0.46 %, 0.46 %, 0.59 %) and vehicle 2 /
-// map type 5 (2.24 %); on every other map it is at or below it, by up to 6.2 %. About
-// 8 min; run with `cargo test --release -- --ignored`.
+// Not met: against the fine oracle the planner is above the polished oracle on vehicle 1
+// / map type 5 at 350 m (N = 50: 113.84 against 113.02 kJ, 0.72 %, at `281d64a`; 114.04
+// and 0.9 % before the glide-resolving seed), and at 2100 m (N = 300, measured at
+// `1137827` and again in the peer sweep at `773effa`) on vehicle 1 / maps type 2, 3, 5
+// (0.46 %, 0.46 %, 0.59 %) and vehicle 2 / map type 5 (2.24 %); on every other map it is
+// at or below it, by up to 6.2 %. About 8 min; run with `cargo test --release --
+// --ignored`.
 #[test]
-#[ignore = "target not met: 0.9 % above the polished fine oracle on map type 5 (350 m) and 0.46-2.24 % on maps type 2, 3, 5 at 2100 m"]
+#[ignore = "target not met: 0.72 % above the polished fine oracle on map type 5 (350 m) and 0.46-2.24 % on maps type 2, 3, 5 at 2100 m"]
 fn planner_matches_fine_oracle() {
     compare(350.0, 7.0, 50, DpSettings::fine);
     compare(2100.0, 7.0, 300, DpSettings::fine);
