@@ -149,7 +149,7 @@ pub struct AdvisorConfig {
     /// must fit its period and the reduced solver is the faster one (2.5× on the peer
     /// sweep's cold plans) and the only one whose re-plan starts its first QP from the
     /// plan before (README, *The optimizer*). The command line's `solve`, `study` and
-    /// `export` keep Clarabel, the reference solver of the README's tables.
+    /// `bench-solve` keep Clarabel, the reference solver of the README's tables.
     pub qp_solver: QpSolver,
 }
 

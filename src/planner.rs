@@ -537,11 +537,15 @@ impl Planner {
             .then(|| dp_in_time(&DpSettings::per_step(problem)))
             .flatten();
         let glide_sol = DpSettings::glide_resolving(problem).and_then(|s| dp_in_time(&s));
-        let mut passes = Vec::with_capacity(2);
+        let mut passes = Vec::with_capacity(3);
         if augment {
             passes.push((per_step_sol.as_ref().or(coarse_sol.as_ref()), true));
         }
         passes.push((coarse_sol.as_ref(), false));
+        // And a per-step DP on a speed grid fine enough for a glide, where the steps are
+        // long ([`DpSettings::glide_resolving`]: the peer sweep's misses at N = 100),
+        // polished with the Hessian's augmentation as configured.
+        passes.push((glide_sol.as_ref(), augment));
         for (sol, pass) in passes {
             let Some(sol) = sol else { continue };
             self.sqp.settings.hessian_augment = pass;
@@ -552,15 +556,6 @@ impl Planner {
             }
         }
         self.sqp.settings.hessian_augment = augment;
-        // A per-step DP on a speed grid fine enough for a glide, where the steps are long
-        // ([`DpSettings::glide_resolving`]: the peer sweep's misses at N = 100).
-        if let Some(sol) = glide_sol {
-            if let Some(direct) =
-                self.polish_until(problem, &sol.profile, Start::Dp, deadline, cut, clock)
-            {
-                keep(problem, &mut best, direct, &mut iterations);
-            }
-        }
         // And the pulse-and-glide seed of least energy on the problem's grid, where its
         // pulses and glides are exact rather than resampled.
         let in_time = !deadline.skips(clock, cut);

@@ -215,8 +215,8 @@ pub enum SqpStatus {
     /// The merit fell by less than [`SqpSettings::tol_stagnation`] (relative) over the
     /// last [`SqpSettings::stagnation_window`] accepted iterations while the KKT residual
     /// stayed above tolerance: the energy has converged to that precision, the
-    /// multipliers have not (degenerate optima, e.g. eq. 10's two branches active
-    /// together, where the trust-region steps shrink without end).
+    /// multipliers have not (module docs: steps far shorter than the trust region where
+    /// the model is much more curved along them than the merit).
     Stagnated,
     /// A QP failed (numerical error); the last accepted iterate is returned.
     QpFailed,
