@@ -15,6 +15,12 @@
 //! alternating small positive and negative forces, which an η-map charges `1/η` and
 //! refunds only `η`. A raw DP path is therefore a seed (and an upper bound), not the
 //! optimum; polished by the SQP it is the reference the planner is tested against.
+//!
+//! [`solve_relaxed`] drops the distance from the state and prices it instead: each
+//! transition costs `E − λ·d`, and a bisection on the multiplier `λ` brackets `X`. With
+//! the speed alone as state a pass is `O(N·n_v)` transitions, so the grid can be fine
+//! (Δv = 0.1 m/s) at one stage per step of the problem, where the speed × distance DP
+//! would need hundreds of megabytes.
 
 use crate::energy::EnergyModel;
 use crate::problem::Problem;
@@ -57,8 +63,9 @@ impl DpSettings {
     }
 
     /// One stage per problem step (at most [`PER_STEP_MAX_STAGES`]), Δv = 0.2 m/s, 800
-    /// distance nodes: a seed of the planner on problems whose grid is much finer than
-    /// [`DpSettings::coarse`].
+    /// distance nodes: a reference of the tests. (It seeded the planner on grids much
+    /// finer than [`DpSettings::coarse`] until the relaxed DP, [`solve_relaxed`], made it
+    /// redundant there.)
     pub fn per_step(problem: &Problem) -> Self {
         Self {
             stages: problem.n_steps.min(PER_STEP_MAX_STAGES),
@@ -118,6 +125,41 @@ pub struct DpSolution {
 
 const BIG: f64 = 1e30;
 
+/// The allowed transitions of one step of `dt` from a speed `va` to the grid `speeds`
+/// (equally spaced from 0): `(j, battery energy J, distance m)` for every `speeds[j]`
+/// within the acceleration bounds and the motor envelope, by `model` (eq. 10 and the
+/// trapezoidal distance).
+fn transitions(
+    problem: &Problem,
+    model: &EnergyModel,
+    speeds: &[f64],
+    dt: f64,
+    va: f64,
+) -> Vec<(usize, f64, f64)> {
+    let veh = &problem.vehicle;
+    let (a_max, d_max) = (veh.max_accel_mps2, veh.max_decel_mps2);
+    let n_v = speeds.len() - 1;
+    let dv = speeds[1] - speeds[0];
+    let lo = ((va - d_max * dt) / dv - 1e-9).ceil().max(0.0) as usize;
+    let hi = (((va + a_max * dt) / dv + 1e-9).floor().max(0.0) as usize).min(n_v);
+    (lo..=hi)
+        .filter_map(|j| {
+            let vb = speeds[j];
+            let kin = model.kinematics(va, vb, dt);
+            let m = &veh.motor;
+            let p = kin.torque * kin.omega;
+            if kin.torque > model.traction_torque_limit(kin.omega) * (1.0 + 1e-9)
+                || kin.torque < -m.regen_torque_nm
+                || p < -m.regen_power_w
+            {
+                return None;
+            }
+            let b = model.branches(&kin, dt);
+            Some((j, b.fwd.max(b.reg), 0.5 * (va + vb) * dt))
+        })
+        .collect()
+}
+
 /// Solves the DP. Returns `None` if no grid path reaches the stop (grid too coarse).
 pub fn solve(problem: &Problem, settings: &DpSettings) -> Option<DpSolution> {
     let k_stages = settings.stages.max(2);
@@ -134,29 +176,8 @@ pub fn solve(problem: &Problem, settings: &DpSettings) -> Option<DpSolution> {
         ..problem.energy_model()
     };
     let veh = &problem.vehicle;
-    let (a_max, d_max) = (veh.max_accel_mps2, veh.max_decel_mps2);
-
-    // Allowed transitions and their cost from a speed `va` to grid speeds.
-    let transitions = |va: f64| -> Vec<(usize, f64, f64)> {
-        let lo = ((va - d_max * dt) / dv - 1e-9).ceil().max(0.0) as usize;
-        let hi = (((va + a_max * dt) / dv + 1e-9).floor().max(0.0) as usize).min(n_v);
-        (lo..=hi)
-            .filter_map(|j| {
-                let vb = speeds[j];
-                let kin = model.kinematics(va, vb, dt);
-                let m = &veh.motor;
-                let p = kin.torque * kin.omega;
-                if kin.torque > model.traction_torque_limit(kin.omega) * (1.0 + 1e-9)
-                    || kin.torque < -m.regen_torque_nm
-                    || p < -m.regen_power_w
-                {
-                    return None;
-                }
-                let b = model.branches(&kin, dt);
-                Some((j, b.fwd.max(b.reg), 0.5 * (va + vb) * dt))
-            })
-            .collect()
-    };
+    let a_max = veh.max_accel_mps2;
+    let transitions = |va: f64| transitions(problem, &model, &speeds, dt, va);
     let table: Vec<Vec<(usize, f64, f64)>> = speeds.iter().map(|&v| transitions(v)).collect();
     // Reachability bound on speed at each stage (prunes states).
     let (fast, _) = problem.fastest_profile(k_stages, dt);
@@ -276,6 +297,195 @@ pub fn solve(problem: &Problem, settings: &DpSettings) -> Option<DpSolution> {
     })
 }
 
+/// A solution of the relaxed DP ([`solve_relaxed`]): the grid paths on either side of the
+/// distance at the multiplier found.
+#[derive(Debug, Clone)]
+pub struct RelaxedSolution {
+    /// The path at the smallest multiplier found whose path covers at least `X`.
+    pub over: DpSolution,
+    /// The path at the largest multiplier found whose path covers less than `X` (it may
+    /// stand still throughout: its projection onto the distance is then the
+    /// least-squares profile that covers it, a seed of its own), if any multiplier gave
+    /// one.
+    pub under: Option<DpSolution>,
+    /// The multiplier of `over`, J/m.
+    pub multiplier_j_per_m: f64,
+    /// Backward passes run.
+    pub passes: usize,
+}
+
+/// Most backward passes of [`solve_relaxed`]'s search for the multiplier.
+const RELAXED_MAX_PASSES: usize = 80;
+
+/// Speed step of the planner's [`solve_relaxed`] seeds, m/s.
+pub const RELAXED_SPEED_STEP_MPS: f64 = 0.1;
+
+/// Relative width of the multiplier bracket at which [`solve_relaxed`] stops.
+pub const RELAXED_LAMBDA_TOL: f64 = 1e-3;
+
+/// The DP with the distance constraint relaxed by a multiplier: one stage per step of
+/// the problem, the state the speed alone on the grid `v_i = i·Δv`, and each transition
+/// charged its battery energy minus `λ` times its distance,
+///
+/// ```text
+/// V_N(v) = 0 if v = 0, ∞ otherwise;   V_k(v_i) = min_j [ E(v_i, v_j) − λ·d(v_i, v_j) + V_{k+1}(v_j) ]
+/// ```
+///
+/// with the transitions of [`solve`]. The distance `D(λ)` of the optimal path grows with
+/// `λ`; a bisection on `λ` brackets `X`. Without a distance dimension a pass costs
+/// `O(N·n_v·n_t)` (`n_t` transitions per speed), so the speed grid can be fine at the
+/// problem's own step. `D(λ)` jumps where two paths tie, so neither bracketing path need
+/// cover exactly `X` (the relaxation's duality gap); both are seeds to be moved onto the
+/// distance and polished. The road grade and the transient penalty are left out, as in
+/// [`solve`]. `None` when no grid path reaches the stop or none covers `X`.
+pub fn solve_relaxed(problem: &Problem, speed_step_mps: f64) -> Option<RelaxedSolution> {
+    let n = problem.n_steps.max(1);
+    let dt = problem.dt_s;
+    let x_total = problem.distance_m();
+    let n_v = ((problem.v_max_mps / speed_step_mps).ceil() as usize).max(1);
+    let dv = problem.v_max_mps / n_v as f64;
+    let speeds: Vec<f64> = (0..=n_v).map(|i| i as f64 * dv).collect();
+    let model = EnergyModel {
+        penalty: Default::default(),
+        ..problem.energy_model()
+    };
+    // Transitions of every grid speed, as dense rows over `v_lo ..= v_hi` (BIG where the
+    // envelope forbids one): row i holds cost[start..start + len] from speed lo.
+    let mut rows: Vec<(usize, usize, usize)> = Vec::with_capacity(n_v + 1);
+    let (mut cost, mut dist) = (Vec::new(), Vec::new());
+    for &va in &speeds {
+        let t = transitions(problem, &model, &speeds, dt, va);
+        let (lo, hi) = match (t.first(), t.last()) {
+            (Some(f), Some(l)) => (f.0, l.0),
+            _ => (0, 0),
+        };
+        let start = cost.len();
+        let len = if t.is_empty() { 0 } else { hi - lo + 1 };
+        cost.resize(start + len, BIG);
+        dist.extend((lo..lo + len).map(|j| 0.5 * (va + speeds[j]) * dt));
+        for (j, c, _) in t {
+            cost[start + j - lo] = c;
+        }
+        rows.push((lo, start, len));
+    }
+    let first = transitions(problem, &model, &speeds, dt, problem.v0_mps());
+    // Speeds reachable at each stage from v0 and from which the stop is still reachable.
+    let (fast, _) = problem.fastest_profile(n, dt);
+    let d_max = problem.vehicle.max_decel_mps2;
+    let cap: Vec<usize> = (0..=n)
+        .map(|k| {
+            let u = fast.speeds_mps[k].min(d_max * (n - k) as f64 * dt);
+            (((u / dv) + 1e-6).floor() as usize + 1).min(n_v)
+        })
+        .collect();
+    let mut adj = vec![0.0; cost.len()];
+    // values[k * (n_v + 1) + i] = V_k(v_i); V_N is the terminal value.
+    let w = n_v + 1;
+    let mut values = vec![BIG; (n + 1) * w];
+    values[n * w] = 0.0;
+    // One backward pass and the rollout at multiplier `lambda`: the path and its distance.
+    let mut run = |lambda: f64| -> Option<(Vec<f64>, f64)> {
+        for (a, (&c, &d)) in adj.iter_mut().zip(cost.iter().zip(&dist)) {
+            *a = if c < BIG { c - lambda * d } else { BIG };
+        }
+        for k in (1..n).rev() {
+            let (head, tail) = values.split_at_mut((k + 1) * w);
+            let (cur, next) = (&mut head[k * w..], &tail[..w]);
+            cur.fill(BIG);
+            for (i, slot) in cur.iter_mut().enumerate().take(cap[k] + 1) {
+                let (lo, start, len) = rows[i];
+                let len = len.min((cap[k + 1] + 1).saturating_sub(lo));
+                // A select rather than a branch, so that the loop vectorizes.
+                *slot = adj[start..start + len]
+                    .iter()
+                    .zip(&next[lo..lo + len])
+                    .fold(BIG, |m, (&a, &v)| {
+                        let x = a + v;
+                        if x < m {
+                            x
+                        } else {
+                            m
+                        }
+                    });
+            }
+        }
+        // Rollout: the best transition of each stage from the state reached.
+        let best_of = |k: usize, options: &mut dyn Iterator<Item = (usize, f64, f64)>| {
+            let next = &values[(k + 1) * w..(k + 2) * w];
+            options
+                .map(|(j, c, d)| (j, c - lambda * d + next[j], d))
+                .filter(|o| o.1 < BIG / 2.0)
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+        };
+        let (mut i, _, mut x) = best_of(0, &mut first.iter().copied())?;
+        let mut path = Vec::with_capacity(n + 1);
+        path.push(problem.v0_mps());
+        path.push(speeds[i]);
+        for k in 1..n {
+            let (lo, start, len) = rows[i];
+            let mut row = (0..len)
+                .filter(|&m| cost[start + m] < BIG)
+                .map(|m| (lo + m, cost[start + m], dist[start + m]));
+            let (j, _, d) = best_of(k, &mut row)?;
+            x += d;
+            i = j;
+            path.push(speeds[i]);
+        }
+        (i == 0).then_some((path, x))
+    };
+    let solution = |path: Vec<f64>| {
+        let profile = SpeedProfile::new(dt, path);
+        DpSolution {
+            energy_j: model.evaluate(&profile).total_j,
+            distance_error_m: profile.distance_m() - x_total,
+            profile,
+        }
+    };
+    // Bracket λ* from the accelerate–cruise–brake profile's energy per metre, doubling
+    // or halving, then bisect until the bracket is RELAXED_LAMBDA_TOL wide.
+    let mut passes = 0;
+    let mut under: Option<(f64, Vec<f64>)> = None;
+    let mut over: Option<(f64, Vec<f64>)> = None;
+    let mut lambda = problem
+        .accelerate_cruise_brake()
+        .map(|p| model.evaluate(&p).total_j / x_total)
+        .filter(|l| l.is_finite() && *l > 0.0)
+        .unwrap_or(100.0);
+    while passes < RELAXED_MAX_PASSES && (over.is_none() || under.is_none()) {
+        passes += 1;
+        let (path, x) = run(lambda)?;
+        if x >= x_total {
+            over = Some((lambda, path));
+            lambda *= 0.5;
+        } else {
+            under = Some((lambda, path));
+            lambda *= 2.0;
+        }
+        if over.is_some() && lambda < 1e-6 {
+            break;
+        }
+    }
+    let (mut hi, mut hi_path) = over?;
+    let mut lo = under.as_ref().map_or(0.0, |u| u.0);
+    while passes < RELAXED_MAX_PASSES && hi - lo > RELAXED_LAMBDA_TOL * hi {
+        passes += 1;
+        let mid = 0.5 * (lo + hi);
+        let Some((path, x)) = run(mid) else { break };
+        if x >= x_total {
+            (hi, hi_path) = (mid, path);
+        } else {
+            lo = mid;
+            under = Some((mid, path));
+        }
+    }
+    Some(RelaxedSolution {
+        over: solution(hi_path),
+        under: under.map(|(_, p)| solution(p)),
+        multiplier_j_per_m: hi,
+        passes,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -287,6 +497,63 @@ mod tests {
         let car = Vehicle::load("type1").unwrap();
         let pt = Powertrain::load("type5", &car.motor).unwrap();
         Problem::new(car, pt, Request::stop_to_stop(x, v).with_steps(n)).unwrap()
+    }
+
+    /// The relaxed DP's path minimizes `E − λ·D` over every grid path, at the multiplier
+    /// it returns: checked against all paths of a 6-step problem on a 1 m/s grid (every
+    /// sequence of grid speeds from rest to rest within the transitions). Its two paths
+    /// bracket the distance, and the under path is within the bracket's width of the
+    /// same minimum.
+    #[test]
+    fn relaxed_dp_path_minimizes_the_lagrangian_over_all_grid_paths() {
+        let car = Vehicle::load("type1").unwrap();
+        let pt = Powertrain::load("type2", &car.motor).unwrap();
+        let p = Problem::new(car, pt, Request::stop_to_stop(15.0, 2.5).with_steps(6)).unwrap();
+        let sol = solve_relaxed(&p, 1.0).expect("a path");
+        let lambda = sol.multiplier_j_per_m;
+        assert!(lambda > 0.0 && sol.passes <= RELAXED_MAX_PASSES);
+        assert!(
+            sol.over.distance_error_m >= -1e-9,
+            "{}",
+            sol.over.distance_error_m
+        );
+        let under = sol.under.as_ref().expect("a path short of X");
+        assert!(under.distance_error_m < 0.0);
+        let model = EnergyModel {
+            penalty: Default::default(),
+            ..p.energy_model()
+        };
+        let speeds: Vec<f64> = (0..=20).map(f64::from).collect();
+        // Depth-first over all grid paths of 6 steps that end at rest.
+        let mut best = f64::INFINITY;
+        let mut stack = vec![(0usize, 0usize, 0.0f64)];
+        while let Some((k, i, acc)) = stack.pop() {
+            if k == 6 {
+                if i == 0 {
+                    best = best.min(acc);
+                }
+                continue;
+            }
+            for (j, c, d) in transitions(&p, &model, &speeds, p.dt_s, speeds[i]) {
+                stack.push((k + 1, j, acc + c - lambda * d));
+            }
+        }
+        let lagrangian = |s: &DpSolution| s.energy_j - lambda * (s.distance_error_m + 15.0);
+        let found = lagrangian(&sol.over);
+        assert!(best.is_finite());
+        assert!(
+            (found - best).abs() <= 1e-9 * best.abs().max(1.0),
+            "over path {found} J, best grid path {best} J"
+        );
+        // The bracket is RELAXED_LAMBDA_TOL wide, so the under path is within it too.
+        let slack = RELAXED_LAMBDA_TOL * lambda * 30.0;
+        assert!(
+            lagrangian(under) <= best + slack,
+            "{} > {best}",
+            lagrangian(under)
+        );
+        assert_eq!(sol.over.profile.speeds_mps.len(), 7);
+        assert_eq!(sol.over.profile.speeds_mps[6], 0.0);
     }
 
     /// The glide-resolving grid seeds only problems whose steps let coasting lose a speed

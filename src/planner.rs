@@ -1,5 +1,6 @@
-//! The planner: global initializers (coarse DPs over speed × distance, and
-//! pulse-and-glide profiles) + SQP polish of eq. 12 for a cold start, and the warm-start
+//! The planner: global initializers (coarse DPs over speed × distance, a fine DP over
+//! speed with the distance relaxed by a multiplier, and pulse-and-glide profiles) + SQP
+//! polish of eq. 12 for a cold start, and the warm-start
 //! entry point for receding-horizon re-planning.
 
 use crate::dp::{self, DpSettings};
@@ -146,7 +147,8 @@ fn better(problem: &Problem, a: &SqpResult, b: &SqpResult) -> bool {
 /// How a plan was initialized.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Start {
-    /// Coarse DP over speed × distance, resampled and projected.
+    /// A DP path (over speed × distance, or over speed with the distance relaxed by a
+    /// multiplier), resampled and projected.
     Dp,
     /// A pulse-and-glide profile ([`Problem::pulse_and_glide`]), projected.
     PulseGlide,
@@ -282,9 +284,10 @@ impl Planner {
 
     /// Cold start: coarse DPs and pulse-and-glide profiles (hard and soft launches) → each
     /// screened by the SQP on a coarse grid → the best of each of the three families
-    /// polished on the problem's grid, with the DP path, a pulse-and-glide seed and (on
-    /// long steps, [`DpSettings::glide_resolving`]) a per-step DP on a fine speed grid
-    /// polished there directly; the best is kept.
+    /// polished on the problem's grid, with the DP path, a pulse-and-glide seed, (on long
+    /// steps, [`DpSettings::glide_resolving`]) a per-step DP on a fine speed grid, and the
+    /// two paths of the DP with the distance relaxed by a multiplier
+    /// ([`dp::solve_relaxed`]) polished there directly; the best is kept.
     pub fn plan(&mut self, problem: &Problem) -> Plan {
         self.plan_with_clock(problem, &NoClock)
     }
@@ -501,7 +504,7 @@ impl Planner {
                 }
             }
         }
-        // Two more candidates straight on the problem's grid. The coarse DP path resampled
+        // More candidates straight on the problem's grid. The coarse DP path resampled
         // to it: the screened seeds are polished on a coarser grid first, and resampling
         // their first step can leave the start a step late (a separate local optimum the
         // full polish cannot leave: vehicle 1 / map type 2, 350 m, N = 100 ended 0.8 %
@@ -515,37 +518,39 @@ impl Planner {
         // steps 0.05–0.3 m/s inside a 1 m/s trust region), and the two polishes end in
         // different basins. On the 120 problems of the peer sweep, the unaugmented one
         // ended lower in 5 (by 0.40–1.62 %) and higher in 2 (0.14 %, 0.70 %).
-        //
-        // Where the problem's grid is at least three times finer than the coarse DP's
-        // stages (N = 300 in the sweep, long trips at the advisor's 0.5 s), the augmented
-        // pass starts instead from a DP with one stage per step
-        // ([`DpSettings::per_step`]): on the 60 sweep problems at N = 300 it ended lower
-        // than every other candidate in 7 (by 0.37–1.59 %, vehicle 2 / map type 5 at 700
-        // and 2100 m among them), and the coarse path's augmented pass it replaces was
-        // never needed there. At N = 100 (1.4–2.3 steps per coarse stage) it was not
-        // better and lost 0.7 % on vehicle 1 / map type 5 / 210 m, so there the coarse
-        // path keeps both passes.
-        let coarse_dp = DpSettings::coarse(problem);
         let mut dp_in_time = |settings: &DpSettings| {
             (!deadline.skips(clock, cut))
                 .then(|| dp::solve(problem, settings))
                 .flatten()
         };
-        let coarse_sol = dp_in_time(&coarse_dp);
+        let coarse_sol = dp_in_time(&DpSettings::coarse(problem));
         let augment = self.sqp.settings.hessian_augment;
-        let per_step_sol = (augment && 3 * coarse_dp.stages <= problem.n_steps)
-            .then(|| dp_in_time(&DpSettings::per_step(problem)))
-            .flatten();
         let glide_sol = DpSettings::glide_resolving(problem).and_then(|s| dp_in_time(&s));
-        let mut passes = Vec::with_capacity(3);
+        let mut passes = Vec::with_capacity(5);
         if augment {
-            passes.push((per_step_sol.as_ref().or(coarse_sol.as_ref()), true));
+            passes.push((coarse_sol.as_ref(), true));
         }
         passes.push((coarse_sol.as_ref(), false));
         // And a per-step DP on a speed grid fine enough for a glide, where the steps are
         // long ([`DpSettings::glide_resolving`]: the peer sweep's misses at N = 100),
         // polished with the Hessian's augmentation as configured.
         passes.push((glide_sol.as_ref(), augment));
+        // And the two paths that bracket the distance in the DP with the distance
+        // relaxed by a multiplier ([`dp::solve_relaxed`]: one stage per step, Δv =
+        // 0.1 m/s, 12–13 backward passes in 20–60 ms at N = 300). On the 120 problems of
+        // the peer sweep they ended lower than every other candidate in 14 (by 0.16–
+        // 2.69 %: 2100 m at N = 300 on maps type 1, 2, 3 and 5, and 700 m and 2100 m at
+        // N = 100) and higher in none. They also made redundant the speed × distance DP
+        // with one stage per step ([`DpSettings::per_step`], 195 MB at N = 300) that had
+        // seeded the augmented pass on fine grids: without it no plan moved by more than
+        // 0.04 %, in 6.6 % less time.
+        let relaxed = (!deadline.skips(clock, cut))
+            .then(|| dp::solve_relaxed(problem, dp::RELAXED_SPEED_STEP_MPS))
+            .flatten();
+        if let Some(r) = &relaxed {
+            passes.push((Some(&r.over), augment));
+            passes.push((r.under.as_ref(), augment));
+        }
         for (sol, pass) in passes {
             let Some(sol) = sol else { continue };
             self.sqp.settings.hessian_augment = pass;

@@ -1,11 +1,11 @@
 //! The planner against DP references, raw and polished by the SQP:
 //!
 //! - the per-step DP ([`DpSettings::per_step`]: one stage per step, Δv = 0.2 m/s, 800
-//!   distance nodes) at N = 50, where it is *not* one of the planner's seeds (the planner
-//!   seeds from it only on grids at least three times finer than its coarse DP's stages);
+//!   distance nodes) at N = 50, not one of the planner's seeds;
 //! - the fine DP oracle ([`DpSettings::fine`]: Δv = 0.1 m/s, 1600 distance nodes), twice
 //!   as fine again, never a seed of the planner (its glide-resolving seed,
-//!   [`DpSettings::glide_resolving`], has the same speed step on 200 distance nodes).
+//!   [`DpSettings::glide_resolving`], has the same speed step on 200 distance nodes, and
+//!   its relaxed DP, [`dp::solve_relaxed`], the same speed step and no distance nodes).
 //!
 //! The planner must be no worse than the polished reference + 0.1 % and never above the
 //! raw fine DP path.

@@ -83,3 +83,28 @@ fn planner_screens_softer_launches_on_a_moderate_torque_map() {
         "a pulse of {later:.1} N·m after the launch (ends at step {launch_end})"
     );
 }
+
+/// The peer sweep's polished fine DP oracle (`DpSettings::fine`, polished by the SQP) found
+/// lower energies than the planner on long trips: vehicle 1 / map type 5, 2100 m at 7 m/s,
+/// N = 300 (1 s steps), 424.60 kWs against the planner's 427.09; vehicle 2 / map type 1,
+/// 2100 m at 10 m/s, N = 300, 551.71 against 555.21. Every seed of the planner's speed ×
+/// distance DPs was too coarse in speed there to hold the glides, and the fine one is too
+/// big to run in a plan (775 MB). The planner now also seeds from the DP with the distance
+/// relaxed by a multiplier (`dp::solve_relaxed`, one stage per step, Δv = 0.1 m/s, in tens
+/// of milliseconds) and ends at 422.78 and 548.37 kWs.
+#[test]
+fn planner_seeds_from_the_relaxed_dp_on_long_trips() {
+    for (veh, map, v, oracle) in [
+        ("type1", "type5", 7.0, 424.595),
+        ("type2", "type1", 10.0, 551.710),
+    ] {
+        let p = problem(veh, map, 2100.0, v, 300);
+        let relaxed = speed_advisor::dp::solve_relaxed(&p, 0.1).expect("a relaxed DP path");
+        assert!(relaxed.over.distance_error_m >= 0.0);
+        let e = Planner::default().plan(&p).result.energy.total_j / 1e3;
+        assert!(
+            e <= oracle,
+            "{veh}/{map} 2100 m @ {v}: planner {e:.3} kWs, polished fine oracle {oracle:.3} kWs"
+        );
+    }
+}
