@@ -63,9 +63,8 @@ impl DpSettings {
     }
 
     /// One stage per problem step (at most [`PER_STEP_MAX_STAGES`]), Δv = 0.2 m/s, 800
-    /// distance nodes: a reference of the tests. (It seeded the planner on grids much
-    /// finer than [`DpSettings::coarse`] until the relaxed DP, [`solve_relaxed`], made it
-    /// redundant there.)
+    /// distance nodes: a seed of the planner on problems whose grid is much finer than
+    /// [`DpSettings::coarse`].
     pub fn per_step(problem: &Problem) -> Self {
         Self {
             stages: problem.n_steps.min(PER_STEP_MAX_STAGES),

@@ -447,6 +447,28 @@ impl Planner {
                 keep(problem, &mut best, plan, &mut iterations);
             }
         }
+        // The two paths of the DP with the distance relaxed by a multiplier
+        // ([`dp::solve_relaxed`]; below, with the other direct candidates): under a
+        // budget they come next, each polished with a quarter of the time left, as they
+        // take milliseconds to find and often seed the best basin.
+        let relaxed = (!deadline.skips(clock, cut))
+            .then(|| dp::solve_relaxed(problem, dp::RELAXED_SPEED_STEP_MPS))
+            .flatten();
+        let relaxed_paths = relaxed
+            .iter()
+            .flat_map(|r| std::iter::once(&r.over).chain(&r.under));
+        if deadline.0.is_some() {
+            for sol in relaxed_paths.clone() {
+                let share = deadline.left(clock).map(|left| left / 4);
+                if share.is_none_or(|s| s.is_zero()) {
+                    *cut = true;
+                    break;
+                }
+                self.sqp.settings.time_budget = share;
+                let plan = self.polish_with_clock(problem, &sol.profile, None, Start::Dp, clock);
+                keep(problem, &mut best, plan, &mut iterations);
+            }
+        }
         // Three families of seeds, each screened with a short SQP on the stage grid: the
         // DPs of SEED_GRIDS, the pulse-and-glide profiles of PULSE_COUNTS at the hardest
         // launch, and the same at the softer launches of SOFT_PULSE_ACCELS. The best
@@ -518,17 +540,31 @@ impl Planner {
         // steps 0.05–0.3 m/s inside a 1 m/s trust region), and the two polishes end in
         // different basins. On the 120 problems of the peer sweep, the unaugmented one
         // ended lower in 5 (by 0.40–1.62 %) and higher in 2 (0.14 %, 0.70 %).
+        //
+        // Where the problem's grid is at least three times finer than the coarse DP's
+        // stages (N = 300 in the sweep, long trips at the advisor's 0.5 s), the augmented
+        // pass starts instead from a DP with one stage per step
+        // ([`DpSettings::per_step`]): on the 60 sweep problems at N = 300 it ended lower
+        // than every other candidate in 7 (by 0.37–1.59 %, vehicle 2 / map type 5 at 700
+        // and 2100 m among them), and the coarse path's augmented pass it replaces was
+        // never needed there. At N = 100 (1.4–2.3 steps per coarse stage) it was not
+        // better and lost 0.7 % on vehicle 1 / map type 5 / 210 m, so there the coarse
+        // path keeps both passes.
         let mut dp_in_time = |settings: &DpSettings| {
             (!deadline.skips(clock, cut))
                 .then(|| dp::solve(problem, settings))
                 .flatten()
         };
-        let coarse_sol = dp_in_time(&DpSettings::coarse(problem));
+        let coarse_dp = DpSettings::coarse(problem);
+        let coarse_sol = dp_in_time(&coarse_dp);
         let augment = self.sqp.settings.hessian_augment;
+        let per_step_sol = (augment && 3 * coarse_dp.stages <= problem.n_steps)
+            .then(|| dp_in_time(&DpSettings::per_step(problem)))
+            .flatten();
         let glide_sol = DpSettings::glide_resolving(problem).and_then(|s| dp_in_time(&s));
         let mut passes = Vec::with_capacity(5);
         if augment {
-            passes.push((coarse_sol.as_ref(), true));
+            passes.push((per_step_sol.as_ref().or(coarse_sol.as_ref()), true));
         }
         passes.push((coarse_sol.as_ref(), false));
         // And a per-step DP on a speed grid fine enough for a glide, where the steps are
@@ -540,16 +576,11 @@ impl Planner {
         // 0.1 m/s, 12–13 backward passes in 20–60 ms at N = 300). On the 120 problems of
         // the peer sweep they ended lower than every other candidate in 14 (by 0.16–
         // 2.69 %: 2100 m at N = 300 on maps type 1, 2, 3 and 5, and 700 m and 2100 m at
-        // N = 100) and higher in none. They also made redundant the speed × distance DP
-        // with one stage per step ([`DpSettings::per_step`], 195 MB at N = 300) that had
-        // seeded the augmented pass on fine grids: without it no plan moved by more than
-        // 0.04 %, in 6.6 % less time.
-        let relaxed = (!deadline.skips(clock, cut))
-            .then(|| dp::solve_relaxed(problem, dp::RELAXED_SPEED_STEP_MPS))
-            .flatten();
-        if let Some(r) = &relaxed {
-            passes.push((Some(&r.over), augment));
-            passes.push((r.under.as_ref(), augment));
+        // N = 100) and higher in none. (Without the per-step DP above, no sweep plan moved
+        // by more than 0.04 %, in 6.6 % less time; but five of the study's plans at
+        // Δt = 0.5 s, N = 200–420, rose by 0.01–0.68 %, so it stays.)
+        if deadline.0.is_none() {
+            passes.extend(relaxed_paths.map(|sol| (Some(sol), augment)));
         }
         for (sol, pass) in passes {
             let Some(sol) = sol else { continue };

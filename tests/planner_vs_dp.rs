@@ -1,7 +1,8 @@
 //! The planner against DP references, raw and polished by the SQP:
 //!
 //! - the per-step DP ([`DpSettings::per_step`]: one stage per step, Δv = 0.2 m/s, 800
-//!   distance nodes) at N = 50, not one of the planner's seeds;
+//!   distance nodes) at N = 50, where it is *not* one of the planner's seeds (the planner
+//!   seeds from it only on grids at least three times finer than its coarse DP's stages);
 //! - the fine DP oracle ([`DpSettings::fine`]: Δv = 0.1 m/s, 1600 distance nodes), twice
 //!   as fine again, never a seed of the planner (its glide-resolving seed,
 //!   [`DpSettings::glide_resolving`], has the same speed step on 200 distance nodes, and
@@ -49,13 +50,14 @@ fn planner_matches_per_step_dp_350m() {
 
 // Not met: against the fine oracle the planner is above the polished oracle on vehicle 1
 // / map type 5 at 350 m (N = 50: 113.84 against 113.02 kJ, 0.72 %, at `281d64a`; 114.04
-// and 0.9 % before the glide-resolving seed), and at 2100 m (N = 300, measured at
-// `1137827` and again in the peer sweep at `773effa`) on vehicle 1 / maps type 2, 3, 5
-// (0.46 %, 0.46 %, 0.59 %) and vehicle 2 / map type 5 (2.24 %); on every other map it is
-// at or below it, by up to 6.2 %. About 8 min; run with `cargo test --release --
+// and 0.9 % before the glide-resolving seed), and at 2100 m (N = 300, in the peer sweep
+// at `1c50706`, with the relaxed DP seed) on vehicle 1 / maps type 2 and 3 (0.16 %,
+// 0.30 %; 0.46 % each before) and vehicle 2 / map type 5 (1.27 %; 2.24 % before); on
+// every other map it is at or below it (vehicle 1 / map type 5, 0.59 % above before the
+// relaxed seed, is now 0.43 % below). About 8 min; run with `cargo test --release --
 // --ignored`.
 #[test]
-#[ignore = "target not met: 0.72 % above the polished fine oracle on map type 5 (350 m) and 0.46-2.24 % on maps type 2, 3, 5 at 2100 m"]
+#[ignore = "target not met: 0.72 % above the polished fine oracle on map type 5 (350 m) and 0.16-1.27 % on maps type 2, 3, 5 at 2100 m"]
 fn planner_matches_fine_oracle() {
     compare(350.0, 7.0, 50, DpSettings::fine);
     compare(2100.0, 7.0, 300, DpSettings::fine);
