@@ -348,8 +348,9 @@ pub fn solve_relaxed(problem: &Problem, speed_step_mps: f64) -> Option<RelaxedSo
         penalty: Default::default(),
         ..problem.energy_model()
     };
-    // Transitions of every grid speed, as dense rows over `v_lo ..= v_hi` (BIG where the
-    // envelope forbids one): row i holds cost[start..start + len] from speed lo.
+    // Transitions of every grid speed, as dense rows over `v_lo ..= v_hi` (cost BIG and
+    // distance 0 where the envelope forbids one): row i holds cost[start..start + len]
+    // from speed lo.
     let mut rows: Vec<(usize, usize, usize)> = Vec::with_capacity(n_v + 1);
     let (mut cost, mut dist) = (Vec::new(), Vec::new());
     for &va in &speeds {
@@ -361,9 +362,9 @@ pub fn solve_relaxed(problem: &Problem, speed_step_mps: f64) -> Option<RelaxedSo
         let start = cost.len();
         let len = if t.is_empty() { 0 } else { hi - lo + 1 };
         cost.resize(start + len, BIG);
-        dist.extend((lo..lo + len).map(|j| 0.5 * (va + speeds[j]) * dt));
-        for (j, c, _) in t {
-            cost[start + j - lo] = c;
+        dist.resize(start + len, 0.0);
+        for (j, c, d) in t {
+            (cost[start + j - lo], dist[start + j - lo]) = (c, d);
         }
         rows.push((lo, start, len));
     }

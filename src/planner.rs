@@ -299,8 +299,9 @@ impl Planner {
     /// time is left and its SQP gets what is left. The better of the
     /// accelerate–cruise–brake profile and the pulse-and-glide profiles on the problem's
     /// grid, unpolished, is the first candidate, so that a plan exists however short the
-    /// budget (the DPs cannot be interrupted: one that has started
-    /// runs to its end). A plan cut short this way has status
+    /// budget; it and then the two paths of the relaxed DP ([`dp::solve_relaxed`]) are
+    /// polished next, each with a quarter of the time left (the DPs cannot be
+    /// interrupted: one that has started runs to its end). A plan cut short this way has status
     /// [`SqpStatus::TimeBudget`], whatever the status of the candidate it kept.
     ///
     /// The problem is strongly multimodal on realistic maps (pulse-and-glide optima whose
@@ -364,6 +365,24 @@ impl Planner {
         clock: &dyn Stopwatch,
     ) -> Option<Plan> {
         self.polish_warm_until(problem, guess, None, start, deadline, cut, clock)
+    }
+
+    /// Polishes `guess` with a quarter of what is left of `deadline` as the SQP's time
+    /// budget; `None` when nothing is left (or there is no deadline).
+    fn polish_quarter(
+        &mut self,
+        problem: &Problem,
+        guess: &SpeedProfile,
+        start: Start,
+        deadline: Deadline,
+        clock: &dyn Stopwatch,
+    ) -> Option<Plan> {
+        let share = deadline
+            .left(clock)
+            .map(|left| left / 4)
+            .filter(|s| !s.is_zero())?;
+        self.sqp.settings.time_budget = Some(share);
+        Some(self.polish_with_clock(problem, guess, None, start, clock))
     }
 
     /// [`Planner::polish_until`] with multipliers.
@@ -440,10 +459,7 @@ impl Planner {
             self.sqp.settings.time_budget = Some(Duration::ZERO);
             let plan = self.polish_with_clock(problem, &seed, None, start, clock);
             keep(problem, &mut best, plan, &mut iterations);
-            let share = deadline.left(clock).map(|left| left / 4);
-            if share.is_some_and(|s| !s.is_zero()) {
-                self.sqp.settings.time_budget = share;
-                let plan = self.polish_with_clock(problem, &seed, None, start, clock);
+            if let Some(plan) = self.polish_quarter(problem, &seed, start, deadline, clock) {
                 keep(problem, &mut best, plan, &mut iterations);
             }
         }
@@ -459,13 +475,12 @@ impl Planner {
             .flat_map(|r| std::iter::once(&r.over).chain(&r.under));
         if deadline.0.is_some() {
             for sol in relaxed_paths.clone() {
-                let share = deadline.left(clock).map(|left| left / 4);
-                if share.is_none_or(|s| s.is_zero()) {
+                let Some(plan) =
+                    self.polish_quarter(problem, &sol.profile, Start::Dp, deadline, clock)
+                else {
                     *cut = true;
                     break;
-                }
-                self.sqp.settings.time_budget = share;
-                let plan = self.polish_with_clock(problem, &sol.profile, None, Start::Dp, clock);
+                };
                 keep(problem, &mut best, plan, &mut iterations);
             }
         }

@@ -99,7 +99,9 @@ fn planner_seeds_from_the_relaxed_dp_on_long_trips() {
         ("type2", "type1", 10.0, 551.710),
     ] {
         let p = problem(veh, map, 2100.0, v, 300);
-        let relaxed = speed_advisor::dp::solve_relaxed(&p, 0.1).expect("a relaxed DP path");
+        let relaxed =
+            speed_advisor::dp::solve_relaxed(&p, speed_advisor::dp::RELAXED_SPEED_STEP_MPS)
+                .expect("a relaxed DP path");
         assert!(relaxed.over.distance_error_m >= 0.0);
         let e = Planner::default().plan(&p).result.energy.total_j / 1e3;
         assert!(
