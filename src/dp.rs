@@ -21,6 +21,15 @@
 //! the speed alone as state a pass is `O(N·n_v)` transitions, so the grid can be fine
 //! (Δv = 0.1 m/s) at one stage per step of the problem, where the speed × distance DP
 //! would need hundreds of megabytes.
+//!
+//! The relaxation has a duality gap: at the multiplier its optimum may jump over `X`
+//! (on 2100 m trips from a short path to 2210–2800 m). [`solve_binned`] puts the
+//! distance back into the state, in coarse bins (`Δb = X/50`), and keeps in each state
+//! the path of least `E − λ·x` at the relaxed multiplier: two paths in one bin are
+//! compared at the price of their distance difference, so the bins can be coarse. It
+//! prunes the states whose Lagrangian plus the relaxed DP's cost to go (a lower bound on
+//! the rest of any path) exceeds the relaxed optimum by more than a slack, and doubles
+//! the slack until the path found is within it.
 
 use crate::energy::EnergyModel;
 use crate::problem::Problem;
@@ -338,108 +347,12 @@ pub const RELAXED_LAMBDA_TOL: f64 = 1e-3;
 /// distance and polished. The road grade and the transient penalty are left out, as in
 /// [`solve`]. `None` when no grid path reaches the stop or none covers `X`.
 pub fn solve_relaxed(problem: &Problem, speed_step_mps: f64) -> Option<RelaxedSolution> {
-    let n = problem.n_steps.max(1);
-    let dt = problem.dt_s;
-    let x_total = problem.distance_m();
-    let n_v = ((problem.v_max_mps / speed_step_mps).ceil() as usize).max(1);
-    let dv = problem.v_max_mps / n_v as f64;
-    let speeds: Vec<f64> = (0..=n_v).map(|i| i as f64 * dv).collect();
-    let model = EnergyModel {
-        penalty: Default::default(),
-        ..problem.energy_model()
-    };
-    // Transitions of every grid speed, as dense rows over `v_lo ..= v_hi` (cost BIG and
-    // distance 0 where the envelope forbids one): row i holds cost[start..start + len]
-    // from speed lo.
-    let mut rows: Vec<(usize, usize, usize)> = Vec::with_capacity(n_v + 1);
-    let (mut cost, mut dist) = (Vec::new(), Vec::new());
-    for &va in &speeds {
-        let t = transitions(problem, &model, &speeds, dt, va);
-        let (lo, hi) = match (t.first(), t.last()) {
-            (Some(f), Some(l)) => (f.0, l.0),
-            _ => (0, 0),
-        };
-        let start = cost.len();
-        let len = if t.is_empty() { 0 } else { hi - lo + 1 };
-        cost.resize(start + len, BIG);
-        dist.resize(start + len, 0.0);
-        for (j, c, d) in t {
-            (cost[start + j - lo], dist[start + j - lo]) = (c, d);
-        }
-        rows.push((lo, start, len));
-    }
-    let first = transitions(problem, &model, &speeds, dt, problem.v0_mps());
-    // Speeds reachable at each stage from v0 and from which the stop is still reachable.
-    let (fast, _) = problem.fastest_profile(n, dt);
-    let d_max = problem.vehicle.max_decel_mps2;
-    let cap: Vec<usize> = (0..=n)
-        .map(|k| {
-            let u = fast.speeds_mps[k].min(d_max * (n - k) as f64 * dt);
-            (((u / dv) + 1e-6).floor() as usize + 1).min(n_v)
-        })
-        .collect();
-    let mut adj = vec![0.0; cost.len()];
-    // values[k * (n_v + 1) + i] = V_k(v_i); V_N is the terminal value.
-    let w = n_v + 1;
-    let mut values = vec![BIG; (n + 1) * w];
-    values[n * w] = 0.0;
-    // One backward pass and the rollout at multiplier `lambda`: the path and its distance.
+    let lattice = Lattice::new(problem, speed_step_mps);
+    let x_total = lattice.x_total;
+    let mut pass = Pass::new(&lattice);
     let mut run = |lambda: f64| -> Option<(Vec<f64>, f64)> {
-        for (a, (&c, &d)) in adj.iter_mut().zip(cost.iter().zip(&dist)) {
-            *a = if c < BIG { c - lambda * d } else { BIG };
-        }
-        for k in (1..n).rev() {
-            let (head, tail) = values.split_at_mut((k + 1) * w);
-            let (cur, next) = (&mut head[k * w..], &tail[..w]);
-            cur.fill(BIG);
-            for (i, slot) in cur.iter_mut().enumerate().take(cap[k] + 1) {
-                let (lo, start, len) = rows[i];
-                let len = len.min((cap[k + 1] + 1).saturating_sub(lo));
-                // A select rather than a branch, so that the loop vectorizes.
-                *slot = adj[start..start + len]
-                    .iter()
-                    .zip(&next[lo..lo + len])
-                    .fold(BIG, |m, (&a, &v)| {
-                        let x = a + v;
-                        if x < m {
-                            x
-                        } else {
-                            m
-                        }
-                    });
-            }
-        }
-        // Rollout: the best transition of each stage from the state reached.
-        let best_of = |k: usize, options: &mut dyn Iterator<Item = (usize, f64, f64)>| {
-            let next = &values[(k + 1) * w..(k + 2) * w];
-            options
-                .map(|(j, c, d)| (j, c - lambda * d + next[j], d))
-                .filter(|o| o.1 < BIG / 2.0)
-                .min_by(|a, b| a.1.total_cmp(&b.1))
-        };
-        let (mut i, _, mut x) = best_of(0, &mut first.iter().copied())?;
-        let mut path = Vec::with_capacity(n + 1);
-        path.push(problem.v0_mps());
-        path.push(speeds[i]);
-        for k in 1..n {
-            let (lo, start, len) = rows[i];
-            let mut row = (0..len)
-                .filter(|&m| cost[start + m] < BIG)
-                .map(|m| (lo + m, cost[start + m], dist[start + m]));
-            let (j, _, d) = best_of(k, &mut row)?;
-            x += d;
-            i = j;
-            path.push(speeds[i]);
-        }
-        (i == 0).then_some((path, x))
-    };
-    let solution = |path: Vec<f64>| {
-        let profile = SpeedProfile::new(dt, path);
-        DpSolution {
-            energy_j: model.evaluate(&profile).total_j,
-            distance_error_m: profile.distance_m() - x_total,
-            profile,
-        }
+        pass.backward(&lattice, lambda);
+        pass.rollout(&lattice, lambda)
     };
     // Bracket λ* from the accelerate–cruise–brake profile's energy per metre, doubling
     // or halving, then bisect until the bracket is RELAXED_LAMBDA_TOL wide.
@@ -448,7 +361,7 @@ pub fn solve_relaxed(problem: &Problem, speed_step_mps: f64) -> Option<RelaxedSo
     let mut over: Option<(f64, Vec<f64>)> = None;
     let mut lambda = problem
         .accelerate_cruise_brake()
-        .map(|p| model.evaluate(&p).total_j / x_total)
+        .map(|p| lattice.model.evaluate(&p).total_j / x_total)
         .filter(|l| l.is_finite() && *l > 0.0)
         .unwrap_or(100.0);
     while passes < RELAXED_MAX_PASSES && (over.is_none() || under.is_none()) {
@@ -479,11 +392,390 @@ pub fn solve_relaxed(problem: &Problem, speed_step_mps: f64) -> Option<RelaxedSo
         }
     }
     Some(RelaxedSolution {
-        over: solution(hi_path),
-        under: under.map(|(_, p)| solution(p)),
+        over: lattice.solution(hi_path),
+        under: under.map(|(_, p)| lattice.solution(p)),
         multiplier_j_per_m: hi,
         passes,
     })
+}
+
+/// The grid of the per-step speed DPs ([`solve_relaxed`], [`solve_binned`]): one stage
+/// per step of the problem, the speeds `v_i = i·Δv`, and every grid speed's transitions
+/// as a dense row over the speeds it can reach in one step (cost `BIG` and distance 0
+/// where the envelope forbids one).
+struct Lattice<'a> {
+    n: usize,
+    dt: f64,
+    x_total: f64,
+    v0: f64,
+    speeds: Vec<f64>,
+    /// Row `i`: `(lo, start, len)`, the transitions to speeds `lo .. lo + len` held at
+    /// `cost[start..start + len]` and `dist[start..start + len]`.
+    rows: Vec<(usize, usize, usize)>,
+    cost: Vec<f64>,
+    dist: Vec<f64>,
+    /// The transitions from the start speed `v0`, which need not be on the grid.
+    first: Vec<(usize, f64, f64)>,
+    /// The highest speed index reachable at each stage from `v0` from which the stop is
+    /// still reachable.
+    cap: Vec<usize>,
+    model: EnergyModel<'a>,
+}
+
+impl<'a> Lattice<'a> {
+    fn new(problem: &'a Problem, speed_step_mps: f64) -> Self {
+        let n = problem.n_steps.max(1);
+        let dt = problem.dt_s;
+        let n_v = ((problem.v_max_mps / speed_step_mps).ceil() as usize).max(1);
+        let dv = problem.v_max_mps / n_v as f64;
+        let speeds: Vec<f64> = (0..=n_v).map(|i| i as f64 * dv).collect();
+        let model = EnergyModel {
+            penalty: Default::default(),
+            ..problem.energy_model()
+        };
+        let mut rows: Vec<(usize, usize, usize)> = Vec::with_capacity(n_v + 1);
+        let (mut cost, mut dist) = (Vec::new(), Vec::new());
+        for &va in &speeds {
+            let t = transitions(problem, &model, &speeds, dt, va);
+            let (lo, hi) = match (t.first(), t.last()) {
+                (Some(f), Some(l)) => (f.0, l.0),
+                _ => (0, 0),
+            };
+            let start = cost.len();
+            let len = if t.is_empty() { 0 } else { hi - lo + 1 };
+            cost.resize(start + len, BIG);
+            dist.resize(start + len, 0.0);
+            for (j, c, d) in t {
+                (cost[start + j - lo], dist[start + j - lo]) = (c, d);
+            }
+            rows.push((lo, start, len));
+        }
+        let first = transitions(problem, &model, &speeds, dt, problem.v0_mps());
+        let (fast, _) = problem.fastest_profile(n, dt);
+        let d_max = problem.vehicle.max_decel_mps2;
+        let cap: Vec<usize> = (0..=n)
+            .map(|k| {
+                let u = fast.speeds_mps[k].min(d_max * (n - k) as f64 * dt);
+                (((u / dv) + 1e-6).floor() as usize + 1).min(n_v)
+            })
+            .collect();
+        Self {
+            n,
+            dt,
+            x_total: problem.distance_m(),
+            v0: problem.v0_mps(),
+            speeds,
+            rows,
+            cost,
+            dist,
+            first,
+            cap,
+            model,
+        }
+    }
+
+    fn width(&self) -> usize {
+        self.speeds.len()
+    }
+
+    /// The transitions of row `i` that are allowed and stay within the cap of stage
+    /// `k + 1`: `(j, cost, distance)`.
+    fn row(&self, k: usize, i: usize) -> impl Iterator<Item = (usize, f64, f64)> + '_ {
+        let (lo, start, len) = self.rows[i];
+        let len = len.min((self.cap[k + 1] + 1).saturating_sub(lo));
+        (0..len)
+            .filter(move |&m| self.cost[start + m] < BIG)
+            .map(move |m| (lo + m, self.cost[start + m], self.dist[start + m]))
+    }
+
+    fn solution(&self, path: Vec<f64>) -> DpSolution {
+        let profile = SpeedProfile::new(self.dt, path);
+        DpSolution {
+            energy_j: self.model.evaluate(&profile).total_j,
+            distance_error_m: profile.distance_m() - self.x_total,
+            profile,
+        }
+    }
+}
+
+/// The value function of one backward pass over a [`Lattice`] at a multiplier `λ`:
+/// `V_N(v) = 0` if `v = 0`, `∞` otherwise; `V_k(v_i) = min_j [E − λ·d + V_{k+1}(v_j)]`.
+struct Pass {
+    /// `values[k·w + i] = V_k(v_i)`.
+    values: Vec<f64>,
+    /// The transitions' costs at the current multiplier.
+    adj: Vec<f64>,
+}
+
+impl Pass {
+    fn new(lattice: &Lattice) -> Self {
+        let w = lattice.width();
+        let mut values = vec![BIG; (lattice.n + 1) * w];
+        values[lattice.n * w] = 0.0;
+        Self {
+            values,
+            adj: vec![0.0; lattice.cost.len()],
+        }
+    }
+
+    fn backward(&mut self, lattice: &Lattice, lambda: f64) {
+        let (n, w, cap) = (lattice.n, lattice.width(), &lattice.cap);
+        for (a, (&c, &d)) in self
+            .adj
+            .iter_mut()
+            .zip(lattice.cost.iter().zip(&lattice.dist))
+        {
+            *a = if c < BIG { c - lambda * d } else { BIG };
+        }
+        for k in (1..n).rev() {
+            let (head, tail) = self.values.split_at_mut((k + 1) * w);
+            let (cur, next) = (&mut head[k * w..], &tail[..w]);
+            cur.fill(BIG);
+            for (i, slot) in cur.iter_mut().enumerate().take(cap[k] + 1) {
+                let (lo, start, len) = lattice.rows[i];
+                let len = len.min((cap[k + 1] + 1).saturating_sub(lo));
+                // A select rather than a branch, so that the loop vectorizes.
+                *slot = self.adj[start..start + len]
+                    .iter()
+                    .zip(&next[lo..lo + len])
+                    .fold(BIG, |m, (&a, &v)| {
+                        let x = a + v;
+                        if x < m {
+                            x
+                        } else {
+                            m
+                        }
+                    });
+            }
+        }
+    }
+
+    /// `V_k(v_i)`.
+    fn value(&self, lattice: &Lattice, k: usize, i: usize) -> f64 {
+        self.values[k * lattice.width() + i]
+    }
+
+    /// `V_0(v0)`: the least `E − λ·D` of any grid path.
+    fn start_value(&self, lattice: &Lattice, lambda: f64) -> f64 {
+        lattice
+            .first
+            .iter()
+            .filter(|o| o.0 <= lattice.cap[1])
+            .map(|&(j, c, d)| c - lambda * d + self.value(lattice, 1, j))
+            .fold(BIG, f64::min)
+    }
+
+    /// The path of the last backward pass (at `lambda`): the best transition of each
+    /// stage from the state reached, and its distance. `None` if it does not stop.
+    fn rollout(&self, lattice: &Lattice, lambda: f64) -> Option<(Vec<f64>, f64)> {
+        let best_of = |k: usize, options: &mut dyn Iterator<Item = (usize, f64, f64)>| {
+            options
+                .filter(|o| o.0 <= lattice.cap[k + 1])
+                .map(|(j, c, d)| (j, c - lambda * d + self.value(lattice, k + 1, j), d))
+                .filter(|o| o.1 < BIG / 2.0)
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+        };
+        let (mut i, _, mut x) = best_of(0, &mut lattice.first.iter().copied())?;
+        let mut path = Vec::with_capacity(lattice.n + 1);
+        path.push(lattice.v0);
+        path.push(lattice.speeds[i]);
+        for k in 1..lattice.n {
+            let (j, _, d) = best_of(k, &mut lattice.row(k, i))?;
+            x += d;
+            i = j;
+            path.push(lattice.speeds[i]);
+        }
+        (i == 0).then_some((path, x))
+    }
+}
+
+/// The DP over speed × distance with the distance in coarse bins, each transition priced
+/// at the relaxed DP's multiplier: one stage per step of the problem, the speed on the
+/// grid `v_i = i·Δv`, and the distance covered `x` kept exact along each path but
+/// binned, `b = ⌊x / Δb⌋` with `Δb = X / n_b`. Forward, each state `(k, v_i, b)` keeps
+/// the one path reaching it of least
+///
+/// ```text
+/// L = E(path) − λ·x(path),
+/// ```
+///
+/// the Lagrangian of [`solve_relaxed`] at its multiplier `λ`: two paths in the same
+/// state are compared at the price of their distance difference, so the bins can be
+/// coarse. The relaxation alone cannot reach a distance between its two bracketing
+/// paths (on 2100 m trips its optimum jumps from standing still to 2210–2800 m); the
+/// bins make the path end within `Δb` of `X`, and among the paths at rest at the last
+/// stage with `|x − X| ≤ Δb` the one of least `L` is returned (to first order its energy
+/// once moved onto `X`). The road grade and the transient penalty are left out, as in
+/// [`solve`]. `None` when no grid path ends within `Δb` of `X`.
+pub fn solve_binned(
+    problem: &Problem,
+    speed_step_mps: f64,
+    bins: usize,
+    lambda_j_per_m: f64,
+) -> Option<BinnedSolution> {
+    let lattice = Lattice::new(problem, speed_step_mps);
+    let mut pass = Pass::new(&lattice);
+    pass.backward(&lattice, lambda_j_per_m);
+    let floor = pass.start_value(&lattice, lambda_j_per_m);
+    if floor >= BIG / 2.0 {
+        return None;
+    }
+    let grid = BinnedGrid::new(problem, &lattice, bins);
+    let mut slack = BINNED_SLACK * lambda_j_per_m.abs() * lattice.x_total;
+    let mut rounds = 0;
+    loop {
+        rounds += 1;
+        let bound = floor + slack;
+        let found = grid.search(&lattice, &pass, lambda_j_per_m, bound);
+        // The answer stands once it is within the bound: every state left out had a
+        // Lagrangian with the cost to go above it.
+        if let Some((l, path)) = &found {
+            if *l <= bound || rounds >= BINNED_MAX_ROUNDS {
+                return Some(BinnedSolution {
+                    solution: lattice.solution(path.clone()),
+                    lagrangian_gap_j: l - floor,
+                    rounds,
+                });
+            }
+        } else if rounds >= BINNED_MAX_ROUNDS {
+            return None;
+        }
+        slack *= 2.0;
+    }
+}
+
+/// Slack of [`solve_binned`]'s first round, as a fraction of `λ·X`.
+const BINNED_SLACK: f64 = 0.01;
+
+/// Most rounds of [`solve_binned`] (the slack doubles each round).
+const BINNED_MAX_ROUNDS: usize = 6;
+
+/// The distance bins of [`solve_binned`] and its per-stage distance window.
+struct BinnedGrid {
+    /// Bins `0 ..= n_b`; the last holds `X ≤ x < X + Δb`.
+    n_b: usize,
+    db: f64,
+    d_max: f64,
+    /// The least distance a path must have covered at stage `k` to still reach `X − Δb`:
+    /// `X` minus what the fastest profile covers from stage `k` on.
+    x_floor: Vec<f64>,
+}
+
+impl BinnedGrid {
+    fn new(problem: &Problem, lattice: &Lattice, bins: usize) -> Self {
+        let n_b = bins.max(1);
+        let db = lattice.x_total / n_b as f64;
+        let (fast, _) = problem.fastest_profile(lattice.n, lattice.dt);
+        let cum = fast.cumulative_distance_m();
+        let total_fast = *cum.last().unwrap_or(&0.0);
+        Self {
+            n_b,
+            db,
+            d_max: problem.vehicle.max_decel_mps2,
+            x_floor: cum
+                .iter()
+                .map(|&c| lattice.x_total - db - (total_fast - c))
+                .collect(),
+        }
+    }
+
+    /// One forward pass keeping the states whose Lagrangian plus the relaxed cost to go
+    /// is at most `bound`: the least Lagrangian of a path at rest within `Δb` of `X`, and
+    /// the path.
+    fn search(
+        &self,
+        lattice: &Lattice,
+        pass: &Pass,
+        lambda: f64,
+        bound: f64,
+    ) -> Option<(f64, Vec<f64>)> {
+        let (n, x_total) = (lattice.n, lattice.x_total);
+        let (n_b, db) = (self.n_b, self.db);
+        let inv_db = 1.0 / db;
+        let w_b = n_b + 1;
+        let states = lattice.width() * w_b;
+        // Labels (L, x) of the current and next stage and, per stage, the state each
+        // came from.
+        let mut cur_l = vec![BIG; states];
+        let mut cur_x = vec![0.0; states];
+        let mut next_l = vec![BIG; states];
+        let mut next_x = vec![0.0; states];
+        let mut back = vec![u32::MAX; (n + 1) * states];
+        for &(j, c, d) in &lattice.first {
+            if j > lattice.cap[1] || d >= x_total + db {
+                continue;
+            }
+            let s = j * w_b + ((d * inv_db) as usize).min(n_b);
+            let l = c - lambda * d;
+            if l < cur_l[s] {
+                (cur_l[s], cur_x[s]) = (l, d);
+                back[states + s] = 0;
+            }
+        }
+        let mut live = Vec::with_capacity(w_b);
+        for k in 1..n {
+            next_l.fill(BIG);
+            let back_next = &mut back[(k + 1) * states..(k + 2) * states];
+            for i in 0..=lattice.cap[k] {
+                let row = i * w_b..(i + 1) * w_b;
+                let (row_l, row_x) = (&cur_l[row.clone()], &cur_x[row]);
+                // The bins holding a path that can still reach X − Δb, can still stop
+                // short of X + Δb (braking at d_max covers at least v²/2d_max), and
+                // whose Lagrangian with the relaxed cost to go is within the bound.
+                let v = lattice.speeds[i];
+                let x_hi = x_total + db - 0.5 * v * v / self.d_max;
+                let l_hi = bound - pass.value(lattice, k, i);
+                live.clear();
+                live.extend((0..w_b).filter(|&b| {
+                    row_l[b] <= l_hi && row_x[b] >= self.x_floor[k] && row_x[b] <= x_hi
+                }));
+                if live.is_empty() {
+                    continue;
+                }
+                for (j, c, d) in lattice.row(k, i) {
+                    let base = j * w_b;
+                    let cost = c - lambda * d;
+                    for &b in &live {
+                        let x2 = row_x[b] + d;
+                        if x2 >= x_total + db {
+                            break;
+                        }
+                        let t = base + ((x2 * inv_db) as usize).min(n_b);
+                        let l2 = row_l[b] + cost;
+                        if l2 < next_l[t] {
+                            (next_l[t], next_x[t]) = (l2, x2);
+                            back_next[t] = (i * w_b + b) as u32;
+                        }
+                    }
+                }
+            }
+            std::mem::swap(&mut cur_l, &mut next_l);
+            std::mem::swap(&mut cur_x, &mut next_x);
+        }
+        // At rest at the last stage (speed index 0: states 0 ..= n_b), within Δb of X.
+        let end = (0..w_b)
+            .filter(|&b| cur_l[b] < BIG && (cur_x[b] - x_total).abs() <= db)
+            .min_by(|&a, &b| cur_l[a].total_cmp(&cur_l[b]))?;
+        let mut path = vec![0.0; n + 1];
+        path[0] = lattice.v0;
+        let mut s = end;
+        for k in (1..=n).rev() {
+            path[k] = lattice.speeds[s / w_b];
+            s = back[k * states + s] as usize;
+        }
+        Some((cur_l[end], path))
+    }
+}
+
+/// A solution of [`solve_binned`].
+#[derive(Debug, Clone)]
+pub struct BinnedSolution {
+    /// The path, on the problem's grid.
+    pub solution: DpSolution,
+    /// Its Lagrangian `E − λ·x` above the relaxation's optimum at the same `λ`, J.
+    pub lagrangian_gap_j: f64,
+    /// Forward passes run (each with twice the slack of the last).
+    pub rounds: usize,
 }
 
 #[cfg(test)]
@@ -560,6 +852,88 @@ mod tests {
     /// step, and at most [`GLIDE_MAX_STAGES`] of them: 2100 m at N = 100 (3 s steps) and
     /// 700 m (1 s) yes; 350 m at N = 100 (0.5 s steps) and 2100 m at N = 300 (1 s steps,
     /// too many of them) no.
+    /// The binned DP reaches the distance where the relaxation cannot: on a 6-step
+    /// problem whose relaxed paths bracket `X` (one short, one long), with bins finer
+    /// than the grid's distance quantum (½·Δv·Δt = 0.5 m) it is exact, and its path is
+    /// the least-energy grid path of all that cover exactly `X` (checked against every
+    /// grid path).
+    #[test]
+    fn binned_dp_finds_the_least_energy_grid_path_at_the_distance() {
+        let car = Vehicle::load("type1").unwrap();
+        let pt = Powertrain::load("type2", &car.motor).unwrap();
+        let p = Problem::new(car, pt, Request::stop_to_stop(15.0, 2.5).with_steps(6)).unwrap();
+        let relaxed = solve_relaxed(&p, 1.0).expect("a path");
+        let under = relaxed.under.as_ref().expect("a path short of X");
+        assert!(relaxed.over.distance_error_m > 0.25 && under.distance_error_m < -0.25);
+        let lambda = relaxed.multiplier_j_per_m;
+        let sol = solve_binned(&p, 1.0, 100, lambda).expect("a path");
+        let model = EnergyModel {
+            penalty: Default::default(),
+            ..p.energy_model()
+        };
+        let speeds: Vec<f64> = (0..=20).map(f64::from).collect();
+        let mut best = f64::INFINITY;
+        let mut stack = vec![(0usize, 0usize, 0.0f64, 0.0f64)];
+        while let Some((k, i, e, x)) = stack.pop() {
+            if k == 6 {
+                if i == 0 && (x - 15.0).abs() < 1e-9 {
+                    best = best.min(e);
+                }
+                continue;
+            }
+            for (j, c, d) in transitions(&p, &model, &speeds, p.dt_s, speeds[i]) {
+                stack.push((k + 1, j, e + c, x + d));
+            }
+        }
+        assert!(best.is_finite());
+        let found = &sol.solution;
+        assert!(
+            found.distance_error_m.abs() < 1e-9,
+            "{}",
+            found.distance_error_m
+        );
+        assert!(
+            (found.energy_j - best).abs() <= 1e-9 * best,
+            "binned path {} J, best grid path at X {best} J",
+            found.energy_j
+        );
+        assert!(sol.lagrangian_gap_j >= 0.0 && sol.rounds >= 1);
+        assert_eq!(found.profile.speeds_mps.len(), 7);
+        assert_eq!(found.profile.speeds_mps[6], 0.0);
+    }
+
+    /// The pruning by the relaxed cost to go never makes the binned DP's answer worse:
+    /// on a 2100 m problem whose path lies beyond the first round's slack (so the slack
+    /// doubles), its Lagrangian is at most that of the search that keeps every state.
+    #[test]
+    fn binned_dp_pruning_keeps_the_unpruned_answer() {
+        let p = problem(2100.0, 10.0, 100);
+        let relaxed = solve_relaxed(&p, RELAXED_SPEED_STEP_MPS).expect("a path");
+        let lambda = relaxed.multiplier_j_per_m;
+        let sol = solve_binned(&p, RELAXED_SPEED_STEP_MPS, 50, lambda).expect("a path");
+        assert!(sol.rounds >= 2, "{} rounds", sol.rounds);
+        let lattice = Lattice::new(&p, RELAXED_SPEED_STEP_MPS);
+        let mut pass = Pass::new(&lattice);
+        pass.backward(&lattice, lambda);
+        let floor = pass.start_value(&lattice, lambda);
+        let grid = BinnedGrid::new(&p, &lattice, 50);
+        let (full, _) = grid.search(&lattice, &pass, lambda, BIG).expect("a path");
+        let pruned = floor + sol.lagrangian_gap_j;
+        assert!(
+            pruned <= full + 1e-9 * full.abs(),
+            "pruned {pruned} J, unpruned {full} J"
+        );
+        let d = &sol.solution;
+        assert!(
+            d.distance_error_m.abs() <= 2100.0 / 50.0,
+            "{}",
+            d.distance_error_m
+        );
+        let x = d.distance_error_m + 2100.0;
+        let l = d.energy_j - lambda * x;
+        assert!((l - pruned).abs() <= 1e-6 * l.abs(), "{l} vs {pruned}");
+    }
+
     #[test]
     fn glide_resolving_grid_needs_long_steps_and_few_of_them() {
         for (x, n, seeded) in [

@@ -1,7 +1,7 @@
 //! The planner: global initializers (coarse DPs over speed × distance, a fine DP over
-//! speed with the distance relaxed by a multiplier, and pulse-and-glide profiles) + SQP
-//! polish of eq. 12 for a cold start, and the warm-start
-//! entry point for receding-horizon re-planning.
+//! speed with the distance relaxed by a multiplier, fine DPs over speed × distance bins
+//! at that multiplier, and pulse-and-glide profiles) + SQP polish of eq. 12 for a cold
+//! start, and the warm-start entry point for receding-horizon re-planning.
 
 use crate::dp::{self, DpSettings};
 use crate::problem::{Grid, Problem};
@@ -27,6 +27,19 @@ fn seed_settings(problem: &Problem, grid: (f64, f64, f64, usize)) -> DpSettings 
         distance_nodes: ((problem.distance_m() / dx).round() as usize).clamp(100, max_nodes),
     }
 }
+
+/// Bin counts of the cold start's binned DPs at the relaxed multiplier
+/// ([`dp::solve_binned`]: Δb = X/50 and X/100). The relaxed DP's optimum jumps over the
+/// distance on long trips (from standing still, or from a short path, to 2210–2800 m on
+/// 2100 m), and its two bracketing paths polished into basins 0.3–2.1 % above the best
+/// known in 9 of the peer sweep's 120 problems. Polished, the binned paths closed all of
+/// them but one (vehicle 1 / map type 5 / 700 m at 7 m/s, N = 300: 0.64 → 0.28 % above),
+/// lowering none of the other plans by more than 0.1 % and raising none. Neither bin
+/// count alone did: on the eight misses, X/50 left 700 m on map type 5 at 0.66 % above
+/// and X/100 two 2100 m problems at 0.10 and 0.17 %. In the study (Δt = 0.5 s) they
+/// lowered eight plans by 0.15–0.71 % (2100 m at N = 420–600, 700 m at N = 200) and
+/// raised none. The two DPs and polishes cost 20 % more time on the sweep.
+pub const BINNED_BINS: [usize; 2] = [50, 100];
 
 /// Pulse counts of the cold start's pulse-and-glide seeds ([`Problem::pulse_and_glide`]).
 pub const PULSE_COUNTS: [usize; 10] = [1, 2, 3, 4, 5, 6, 8, 10, 12, 16];
@@ -287,7 +300,8 @@ impl Planner {
     /// polished on the problem's grid, with the DP path, a pulse-and-glide seed, (on long
     /// steps, [`DpSettings::glide_resolving`]) a per-step DP on a fine speed grid, and the
     /// two paths of the DP with the distance relaxed by a multiplier
-    /// ([`dp::solve_relaxed`]) polished there directly; the best is kept.
+    /// ([`dp::solve_relaxed`]) and the paths of the binned DPs at its multiplier
+    /// ([`dp::solve_binned`], [`BINNED_BINS`]) polished there directly; the best is kept.
     pub fn plan(&mut self, problem: &Problem) -> Plan {
         self.plan_with_clock(problem, &NoClock)
     }
@@ -301,7 +315,9 @@ impl Planner {
     /// grid, unpolished, is the first candidate, so that a plan exists however short the
     /// budget; it and then the two paths of the relaxed DP ([`dp::solve_relaxed`]) are
     /// polished next, each with a quarter of the time left (the DPs cannot be
-    /// interrupted: one that has started runs to its end). A plan cut short this way has status
+    /// interrupted: one that has started runs to its end). The binned DPs
+    /// ([`dp::solve_binned`]), 8–550 ms each at N = 100–300, are left out under a budget. A
+    /// plan cut short this way has status
     /// [`SqpStatus::TimeBudget`], whatever the status of the candidate it kept.
     ///
     /// The problem is strongly multimodal on realistic maps (pulse-and-glide optima whose
@@ -577,7 +593,21 @@ impl Planner {
             .then(|| dp_in_time(&DpSettings::per_step(problem)))
             .flatten();
         let glide_sol = DpSettings::glide_resolving(problem).and_then(|s| dp_in_time(&s));
-        let mut passes = Vec::with_capacity(5);
+        // At the relaxed DP's multiplier, the DPs over speed × distance in coarse bins
+        // ([`dp::solve_binned`], [`BINNED_BINS`]), whose paths end within a bin of the
+        // distance the relaxation jumps over (left out under a budget: 8–550 ms each).
+        let binned: Vec<dp::DpSolution> = match (&relaxed, deadline.0) {
+            (Some(r), None) => BINNED_BINS
+                .iter()
+                .filter_map(|&bins| {
+                    let lambda = r.multiplier_j_per_m;
+                    dp::solve_binned(problem, dp::RELAXED_SPEED_STEP_MPS, bins, lambda)
+                })
+                .map(|b| b.solution)
+                .collect(),
+            _ => Vec::new(),
+        };
+        let mut passes = Vec::with_capacity(5 + binned.len());
         if augment {
             passes.push((per_step_sol.as_ref().or(coarse_sol.as_ref()), true));
         }
@@ -593,9 +623,13 @@ impl Planner {
         // 2.69 %: 2100 m at N = 300 on maps type 1, 2, 3 and 5, and 700 m and 2100 m at
         // N = 100) and higher in none. (Without the per-step DP above, no sweep plan moved
         // by more than 0.04 %, in 6.6 % less time; but five of the study's plans at
-        // Δt = 0.5 s, N = 200–420, rose by 0.01–0.68 %, so it stays.)
+        // Δt = 0.5 s, N = 200–420, rose by 0.01–0.68 %, so it stays. With the binned
+        // DPs too, again no sweep plan moved, in 10.3 % less time, and three study plans
+        // rose by 0.06–0.68 % in no less time.)
+        // And the binned DPs' paths (see BINNED_BINS).
         if deadline.0.is_none() {
             passes.extend(relaxed_paths.map(|sol| (Some(sol), augment)));
+            passes.extend(binned.iter().map(|sol| (Some(sol), augment)));
         }
         for (sol, pass) in passes {
             let Some(sol) = sol else { continue };

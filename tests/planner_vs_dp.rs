@@ -6,7 +6,9 @@
 //! - the fine DP oracle ([`DpSettings::fine`]: Δv = 0.1 m/s, 1600 distance nodes), twice
 //!   as fine again, never a seed of the planner (its glide-resolving seed,
 //!   [`DpSettings::glide_resolving`], has the same speed step on 200 distance nodes, and
-//!   its relaxed DP, [`dp::solve_relaxed`], the same speed step and no distance nodes).
+//!   its relaxed DP, [`dp::solve_relaxed`], the same speed step and no distance nodes,
+//!   and its binned DPs, [`dp::solve_binned`], the same speed step on 50 and 100
+//!   distance bins compared at the relaxed multiplier).
 //!
 //! The planner must be no worse than the polished reference + 0.1 % and never above the
 //! raw fine DP path.

@@ -110,3 +110,38 @@ fn planner_seeds_from_the_relaxed_dp_on_long_trips() {
         );
     }
 }
+
+/// The polished fine DP oracle found lower energies than the planner on long trips where
+/// the relaxed DP's distance jumps over `X` at its multiplier: vehicle 1 / map type 5,
+/// 2100 m at 10 m/s, N = 300, 594.80 kWs against the planner's 603.77 (one pulse to
+/// 18 m/s and a glide amid short pulses near 9 m/s, where ours pulsed between 9.4 and
+/// 11.1 m/s throughout); vehicle 2 / map type 5, 2100 m at 7 m/s, N = 300, 592.60 against
+/// 600.10. The relaxed paths are a short one and one of 2210–2800 m, and polished they
+/// end in other basins. The planner now also seeds from the DP over speed × distance in
+/// coarse bins at the relaxed multiplier (`dp::solve_binned`), whose path ends within a
+/// bin of `X`, and ends at 591.11 and 592.11 kWs.
+#[test]
+fn planner_seeds_from_the_binned_dp_where_the_relaxation_jumps_over_the_distance() {
+    for (veh, v, oracle) in [("type1", 10.0, 594.804), ("type2", 7.0, 592.597)] {
+        let p = problem(veh, "type5", 2100.0, v, 300);
+        let relaxed =
+            speed_advisor::dp::solve_relaxed(&p, speed_advisor::dp::RELAXED_SPEED_STEP_MPS)
+                .expect("a relaxed DP path");
+        let under = relaxed.under.as_ref().expect("a path short of X");
+        let jump = relaxed.over.distance_error_m - under.distance_error_m;
+        assert!(jump > 100.0, "{veh}: the relaxation jumps {jump:.1} m");
+        let binned = speed_advisor::dp::solve_binned(
+            &p,
+            speed_advisor::dp::RELAXED_SPEED_STEP_MPS,
+            speed_advisor::planner::BINNED_BINS[0],
+            relaxed.multiplier_j_per_m,
+        )
+        .expect("a binned DP path");
+        assert!(binned.solution.distance_error_m.abs() <= 2100.0 / 50.0);
+        let e = Planner::default().plan(&p).result.energy.total_j / 1e3;
+        assert!(
+            e <= oracle,
+            "{veh}/type5 2100 m @ {v}: planner {e:.3} kWs, polished fine oracle {oracle:.3} kWs"
+        );
+    }
+}
