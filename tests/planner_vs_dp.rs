@@ -50,16 +50,13 @@ fn planner_matches_per_step_dp_350m() {
     compare(350.0, 7.0, 50, DpSettings::per_step);
 }
 
-// Not met: against the fine oracle the planner is above the polished oracle on vehicle 1
-// / map type 5 at 350 m (N = 50: 113.84 against 113.02 kJ, 0.72 %, at `281d64a`; 114.04
-// and 0.9 % before the glide-resolving seed), and at 2100 m (N = 300, in the peer sweep
-// at `1c50706`, with the relaxed DP seed) on vehicle 1 / maps type 2 and 3 (0.16 %,
-// 0.30 %; 0.46 % each before) and vehicle 2 / map type 5 (1.27 %; 2.24 % before); on
-// every other map it is at or below it (vehicle 1 / map type 5, 0.59 % above before the
-// relaxed seed, is now 0.43 % below). About 8 min; run with `cargo test --release --
-// --ignored`.
+/// The planner against the fine oracle at 350 m (N = 50) and 2100 m (N = 300) on every
+/// map and both vehicles: within 0.1 % of the polished oracle and never above the raw
+/// one. Ignored until the binned DP seeds (`dp::solve_binned`, after `9d1373a`): the
+/// planner was 0.72 % above on vehicle 1 / map type 5 at 350 m (at `281d64a`) and
+/// 0.16–1.27 % above at 2100 m on vehicle 1 / maps type 2 and 3 and vehicle 2 / map
+/// type 5 (at `1c50706`). About 2.5 min.
 #[test]
-#[ignore = "target not met: 0.72 % above the polished fine oracle on map type 5 (350 m) and 0.16-1.27 % on maps type 2, 3, 5 at 2100 m"]
 fn planner_matches_fine_oracle() {
     compare(350.0, 7.0, 50, DpSettings::fine);
     compare(2100.0, 7.0, 300, DpSettings::fine);
