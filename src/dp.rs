@@ -606,7 +606,8 @@ impl Pass {
 /// bins make the path end within `Δb` of `X`, and among the paths at rest at the last
 /// stage with `|x − X| ≤ Δb` the one of least `L` is returned (to first order its energy
 /// once moved onto `X`). The road grade and the transient penalty are left out, as in
-/// [`solve`]. `None` when no grid path ends within `Δb` of `X`.
+/// [`solve`]. `None` when no grid path ends within `Δb` of `X`, or when the problem
+/// has more than [`BINNED_MAX_STATES`] states.
 pub fn solve_binned(
     problem: &Problem,
     speed_step_mps: f64,
@@ -614,6 +615,9 @@ pub fn solve_binned(
     lambda_j_per_m: f64,
 ) -> Option<BinnedSolution> {
     let lattice = Lattice::new(problem, speed_step_mps);
+    if lattice.n * lattice.width() * (bins.max(1) + 1) > BINNED_MAX_STATES {
+        return None;
+    }
     let mut pass = Pass::new(&lattice);
     pass.backward(&lattice, lambda_j_per_m);
     let floor = pass.start_value(&lattice, lambda_j_per_m);
@@ -621,7 +625,7 @@ pub fn solve_binned(
         return None;
     }
     let grid = BinnedGrid::new(problem, &lattice, bins);
-    let mut slack = BINNED_SLACK * lambda_j_per_m.abs() * lattice.x_total;
+    let mut slack = (BINNED_SLACK * lambda_j_per_m.abs() * lattice.x_total).max(1.0);
     let mut rounds = 0;
     loop {
         rounds += 1;
@@ -649,6 +653,11 @@ const BINNED_SLACK: f64 = 0.01;
 
 /// Most rounds of [`solve_binned`] (the slack doubles each round).
 const BINNED_MAX_ROUNDS: usize = 6;
+
+/// Most states (stages × speeds × bins) of [`solve_binned`]: its back pointers take 4
+/// bytes each, so at most 64 MB. N = 600 (2100 m at 7 m/s at Δt = 0.5 s) with
+/// v_max = 20 m/s at Δv = 0.1 m/s and X/100 has 12.2 million.
+pub const BINNED_MAX_STATES: usize = 16_000_000;
 
 /// The distance bins of [`solve_binned`] and its per-stage distance window.
 struct BinnedGrid {
@@ -932,6 +941,17 @@ mod tests {
         let x = d.distance_error_m + 2100.0;
         let l = d.energy_j - lambda * x;
         assert!((l - pruned).abs() <= 1e-6 * l.abs(), "{l} vs {pruned}");
+    }
+
+    /// The binned DP declines a problem whose states would exceed its cap (20 km at
+    /// 10 m/s on 1000 steps at X/100: 1000 × 201 × 101 = 20.3 million), rather than
+    /// allocate 81 MB of back pointers.
+    #[test]
+    fn binned_dp_declines_problems_over_its_state_cap() {
+        let p = problem(20_000.0, 10.0, 1000);
+        let speeds = (p.v_max_mps / RELAXED_SPEED_STEP_MPS).ceil() as usize + 1;
+        assert!(p.n_steps * speeds * 101 > BINNED_MAX_STATES);
+        assert!(solve_binned(&p, RELAXED_SPEED_STEP_MPS, 100, 300.0).is_none());
     }
 
     #[test]

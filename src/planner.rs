@@ -38,7 +38,8 @@ fn seed_settings(problem: &Problem, grid: (f64, f64, f64, usize)) -> DpSettings 
 /// count alone did: on the eight misses, X/50 left 700 m on map type 5 at 0.66 % above
 /// and X/100 two 2100 m problems at 0.10 and 0.17 %. In the study (Δt = 0.5 s) they
 /// lowered eight plans by 0.15–0.71 % (2100 m at N = 420–600, 700 m at N = 200) and
-/// raised none. The two DPs and polishes cost 20 % more time on the sweep.
+/// raised none. The two DPs and polishes cost 20 % more time on the sweep. Problems
+/// over [`dp::BINNED_MAX_STATES`] (long trips on fine grids) go without them.
 pub const BINNED_BINS: [usize; 2] = [50, 100];
 
 /// Pulse counts of the cold start's pulse-and-glide seeds ([`Problem::pulse_and_glide`]).
