@@ -29,7 +29,7 @@
 //! compared at the price of their distance difference, so the bins can be coarse. It
 //! prunes the states whose Lagrangian plus the relaxed DP's cost to go (a lower bound on
 //! the rest of any path) exceeds the relaxed optimum by more than a slack, and doubles
-//! the slack until the path found is within it.
+//! the slack until some path survives to the stop.
 
 use crate::energy::EnergyModel;
 use crate::problem::Problem;
@@ -629,19 +629,18 @@ pub fn solve_binned(
     let mut rounds = 0;
     loop {
         rounds += 1;
-        let bound = floor + slack;
-        let found = grid.search(&lattice, &pass, lambda_j_per_m, bound);
-        // The answer stands once it is within the bound: every state left out had a
-        // Lagrangian with the cost to go above it.
-        if let Some((l, path)) = &found {
-            if *l <= bound || rounds >= BINNED_MAX_ROUNDS {
-                return Some(BinnedSolution {
-                    solution: lattice.solution(path.clone()),
-                    lagrangian_gap_j: l - floor,
-                    rounds,
-                });
-            }
-        } else if rounds >= BINNED_MAX_ROUNDS {
+        // Every state dropped has a Lagrangian plus cost to go above the bound, so no
+        // completion of it beats a path found; and every path found is within the
+        // bound (at the last stage the cost to go is the last step's own). With none
+        // found, the slack doubles.
+        if let Some((l, path)) = grid.search(&lattice, &pass, lambda_j_per_m, floor + slack) {
+            return Some(BinnedSolution {
+                solution: lattice.solution(path),
+                lagrangian_gap_j: l - floor,
+                rounds,
+            });
+        }
+        if rounds >= BINNED_MAX_ROUNDS {
             return None;
         }
         slack *= 2.0;
@@ -912,7 +911,7 @@ mod tests {
     }
 
     /// The pruning by the relaxed cost to go never makes the binned DP's answer worse:
-    /// on a 2100 m problem whose path lies beyond the first round's slack (so the slack
+    /// on a 2100 m problem where no path survives the first round's slack (so the slack
     /// doubles), its Lagrangian is at most that of the search that keeps every state.
     #[test]
     fn binned_dp_pruning_keeps_the_unpruned_answer() {
