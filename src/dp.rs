@@ -793,10 +793,15 @@ mod tests {
     use crate::problem::Request;
     use crate::Vehicle;
 
-    fn problem(x: f64, v: f64, n: usize) -> Problem {
+    /// Vehicle 1 on `map`, `x` m at `v` m/s on `n` steps.
+    fn problem_on(map: &str, x: f64, v: f64, n: usize) -> Problem {
         let car = Vehicle::load("type1").unwrap();
-        let pt = Powertrain::load("type5", &car.motor).unwrap();
+        let pt = Powertrain::load(map, &car.motor).unwrap();
         Problem::new(car, pt, Request::stop_to_stop(x, v).with_steps(n)).unwrap()
+    }
+
+    fn problem(x: f64, v: f64, n: usize) -> Problem {
+        problem_on("type5", x, v, n)
     }
 
     /// The relaxed DP's path minimizes `E − λ·D` over every grid path, at the multiplier
@@ -806,9 +811,7 @@ mod tests {
     /// same minimum.
     #[test]
     fn relaxed_dp_path_minimizes_the_lagrangian_over_all_grid_paths() {
-        let car = Vehicle::load("type1").unwrap();
-        let pt = Powertrain::load("type2", &car.motor).unwrap();
-        let p = Problem::new(car, pt, Request::stop_to_stop(15.0, 2.5).with_steps(6)).unwrap();
+        let p = problem_on("type2", 15.0, 2.5, 6);
         let sol = solve_relaxed(&p, 1.0).expect("a path");
         let lambda = sol.multiplier_j_per_m;
         assert!(lambda > 0.0 && sol.passes <= RELAXED_MAX_PASSES);
@@ -856,10 +859,6 @@ mod tests {
         assert_eq!(sol.over.profile.speeds_mps[6], 0.0);
     }
 
-    /// The glide-resolving grid seeds only problems whose steps let coasting lose a speed
-    /// step, and at most [`GLIDE_MAX_STAGES`] of them: 2100 m at N = 100 (3 s steps) and
-    /// 700 m (1 s) yes; 350 m at N = 100 (0.5 s steps) and 2100 m at N = 300 (1 s steps,
-    /// too many of them) no.
     /// The binned DP reaches the distance where the relaxation cannot: on a 6-step
     /// problem whose relaxed paths bracket `X` (one short, one long), with bins finer
     /// than the grid's distance quantum (½·Δv·Δt = 0.5 m) it is exact, and its path is
@@ -867,9 +866,7 @@ mod tests {
     /// grid path).
     #[test]
     fn binned_dp_finds_the_least_energy_grid_path_at_the_distance() {
-        let car = Vehicle::load("type1").unwrap();
-        let pt = Powertrain::load("type2", &car.motor).unwrap();
-        let p = Problem::new(car, pt, Request::stop_to_stop(15.0, 2.5).with_steps(6)).unwrap();
+        let p = problem_on("type2", 15.0, 2.5, 6);
         let relaxed = solve_relaxed(&p, 1.0).expect("a path");
         let under = relaxed.under.as_ref().expect("a path short of X");
         assert!(relaxed.over.distance_error_m > 0.25 && under.distance_error_m < -0.25);
@@ -953,6 +950,10 @@ mod tests {
         assert!(solve_binned(&p, RELAXED_SPEED_STEP_MPS, 100, 300.0).is_none());
     }
 
+    /// The glide-resolving grid seeds only problems whose steps let coasting lose a speed
+    /// step, and at most [`GLIDE_MAX_STAGES`] of them: 2100 m at N = 100 (3 s steps) and
+    /// 700 m (1 s) yes; 350 m at N = 100 (0.5 s steps) and 2100 m at N = 300 (1 s steps,
+    /// too many of them) no.
     #[test]
     fn glide_resolving_grid_needs_long_steps_and_few_of_them() {
         for (x, n, seeded) in [
