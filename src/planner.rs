@@ -608,15 +608,16 @@ impl Planner {
                 .collect(),
             _ => Vec::new(),
         };
+        // (DP path, Hessian augmentation, polished on a fresh QP workspace)
         let mut passes = Vec::with_capacity(5 + binned.len());
         if augment {
-            passes.push((per_step_sol.as_ref().or(coarse_sol.as_ref()), true));
+            passes.push((per_step_sol.as_ref().or(coarse_sol.as_ref()), true, false));
         }
-        passes.push((coarse_sol.as_ref(), false));
+        passes.push((coarse_sol.as_ref(), false, false));
         // And a per-step DP on a speed grid fine enough for a glide, where the steps are
         // long ([`DpSettings::glide_resolving`]: the peer sweep's misses at N = 100),
         // polished with the Hessian's augmentation as configured.
-        passes.push((glide_sol.as_ref(), augment));
+        passes.push((glide_sol.as_ref(), augment, false));
         // And the two paths that bracket the distance in the DP with the distance
         // relaxed by a multiplier ([`dp::solve_relaxed`]: one stage per step, Δv =
         // 0.1 m/s, 12–13 backward passes in 20–60 ms at N = 300). On the 120 problems of
@@ -628,15 +629,36 @@ impl Planner {
         // DPs too, again no sweep plan moved, in 10.3 % less time, and three study plans
         // rose by 0.06–0.68 % in no less time.)
         // And the binned DPs' paths (see BINNED_BINS).
+        //
+        // The relaxed and binned paths are polished each on a fresh QP workspace. A
+        // reused workspace's QP steps agree with a fresh one's only to the QP tolerance
+        // (see `sqp::workspace_tests`), and from these paths that was enough to end in
+        // another basin: vehicle 1 / map type 5 / 700 m at 7 m/s, N = 300, ended at
+        // 178.62 kWs after the polishes before it and at 177.37 on a fresh workspace
+        // (the peers' best: 178.12). On the 120 problems of the peer sweep this lowered
+        // that plan and raised one by 0.10 % (vehicle 1 / type 3 / 2100 m, N = 300), in
+        // the same time; fresh workspaces for all the direct candidates raised three
+        // more by 0.12–0.13 %. In the study (Δt = 0.5 s) it moved five plans on map type
+        // 5 by more than 0.01 %: three lower (0.19 %, 0.08 %, 0.05 %), two higher
+        // (0.38 % at 700 m, N = 200; 0.07 %); fresh workspaces for the binned paths only
+        // raised two (0.15 %, 0.27 %) and lowered two. Which basin a polish ends in is a
+        // matter of the QP's rounding here, and the choice is measured, not derived.
         if deadline.0.is_none() {
-            passes.extend(relaxed_paths.map(|sol| (Some(sol), augment)));
-            passes.extend(binned.iter().map(|sol| (Some(sol), augment)));
+            passes.extend(relaxed_paths.map(|sol| (Some(sol), augment, true)));
+            passes.extend(binned.iter().map(|sol| (Some(sol), augment, true)));
         }
-        for (sol, pass) in passes {
+        for (sol, pass, fresh) in passes {
             let Some(sol) = sol else { continue };
             self.sqp.settings.hessian_augment = pass;
+            let mut own;
+            let planner = if fresh {
+                own = Planner::new(self.sqp.settings.clone());
+                &mut own
+            } else {
+                &mut *self
+            };
             if let Some(direct) =
-                self.polish_until(problem, &sol.profile, Start::Dp, deadline, cut, clock)
+                planner.polish_until(problem, &sol.profile, Start::Dp, deadline, cut, clock)
             {
                 keep(problem, &mut best, direct, &mut iterations);
             }

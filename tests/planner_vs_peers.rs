@@ -145,3 +145,19 @@ fn planner_seeds_from_the_binned_dp_where_the_relaxation_jumps_over_the_distance
         );
     }
 }
+
+/// The one problem of the peer sweep where a peer still found less energy than the cold
+/// planner, vehicle 1 / map type 5 / 700 m at 7 m/s, N = 300: 178.62 kWs against the
+/// polished fine oracle's 178.12. A binned DP path polished on a fresh planner ends at
+/// 177.37; polished after the candidates before it, on their QP workspace, whose steps
+/// agree with a fresh one's only to the QP tolerance, it ended in another basin. The
+/// relaxed and binned paths are now each polished on a fresh workspace.
+#[test]
+fn planner_polishes_the_relaxed_and_binned_paths_on_fresh_workspaces() {
+    let p = problem("type1", "type5", 700.0, 7.0, 300);
+    let e = Planner::default().plan(&p).result.energy.total_j / 1e3;
+    assert!(
+        e <= 178.12,
+        "type1/type5 700 m @ 7: planner {e:.3} kWs, polished fine oracle 178.12 kWs"
+    );
+}

@@ -20,7 +20,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 sys.path.insert(0, str(ROOT / "tests" / "dds"))
 import ros_types as r  # noqa: E402
-from test_node import BINARY, Peer, Sim  # noqa: E402
+from test_node import BINARY, Peer, Sim, start_segment  # noqa: E402
 
 CHROMIUM = os.environ.get("CHROMIUM", "/usr/bin/chromium")
 ARTIFACTS = ROOT / "test-artifacts" / "browser"
@@ -143,11 +143,10 @@ def test_page_follows_a_drive(env):
     page = browser.wait(lambda pg: pg["conn"] == "live")
     assert page["conn"] == "live" and page["advised"] == "--"
     sim = Sim(peer, t0)
-    peer.tick(t0)
-    peer.send_state(t0, 0.0, 0.0)
-    time.sleep(0.05)
-    peer.send_stop(t0, 1, 350.0, 7.0)
-    first = peer.wait_profile(lambda p: p.stop_id == 1 and len(p.speeds_mps) > 0, timeout=10.0)
+    # The segment's first inputs are repeated until a plan comes (as in tests/dds: the
+    # node's readers can match the peer's writers after the peer's match is seen).
+    first = peer.first_profile(lambda: start_segment(peer, t0, 1, 350.0, 7.0),
+                               lambda p: p.stop_id == 1 and len(p.speeds_mps) > 0)
     assert first is not None, "no first plan"
     sim.plan = first
     # 5 s in (a re-plan step, so the page's last frame is the last message).
