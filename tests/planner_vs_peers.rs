@@ -161,3 +161,18 @@ fn planner_polishes_the_relaxed_and_binned_paths_on_fresh_workspaces() {
         "type1/type5 700 m @ 7: planner {e:.3} kWs, polished fine oracle 178.12 kWs"
     );
 }
+
+/// The cold start skips a relaxed or binned path equal to one it already polished on a
+/// fresh workspace, on the premise that such a polish depends on nothing but its start:
+/// two fresh planners polishing the same pulse-and-glide seed end bit for bit alike.
+#[test]
+fn a_polish_on_a_fresh_planner_depends_only_on_its_start() {
+    let p = problem("type1", "type5", 350.0, 7.0, 100);
+    let seed = p.pulse_and_glide(3, 1.0).expect("a 3-pulse seed");
+    let a = Planner::default().polish(&p, &seed).result;
+    let b = Planner::default().polish(&p, &seed).result;
+    assert!(a.iterations > 1, "{} SQP iterations", a.iterations);
+    assert_eq!(a.iterations, b.iterations);
+    assert_eq!(a.profile.speeds_mps, b.profile.speeds_mps);
+    assert_eq!(a.energy.total_j.to_bits(), b.energy.total_j.to_bits());
+}
