@@ -532,10 +532,16 @@ impl ReducedQp {
             self.p_times(p_nz);
             let (mut xpx, mut qx) = (0.0, 0.0);
             let (mut norm_rd, mut norm_px, mut norm_atz) = (0.0f64, 0.0f64, 0.0f64);
-            for (j, &qj) in q.iter().enumerate() {
-                let (px, atz, xj) = (self.px[j], self.atz[j], self.x[j]);
+            for ((((rd_j, &qj), &px), &atz), &xj) in self
+                .rd
+                .iter_mut()
+                .zip(q)
+                .zip(&self.px)
+                .zip(&self.atz)
+                .zip(&self.x)
+            {
                 let rd = px + qj + atz;
-                self.rd[j] = rd;
+                *rd_j = rd;
                 xpx += xj * px;
                 qx += qj * xj;
                 norm_rd = norm_rd.max(rd.abs());
@@ -546,10 +552,15 @@ impl ReducedQp {
             let mut bz = b[0] * self.z[0];
             let (mut gap, mut norm_rp, mut norm_ax, mut norm_s) =
                 (0.0, self.rp[0].abs(), self.ax[0].abs(), 0.0f64);
-            for (i, &bi) in b.iter().enumerate().skip(1) {
-                let (ax, s, z) = (self.ax[i], self.s[i], self.z[i]);
+            for ((((rp_i, &bi), &ax), &s), &z) in self.rp[1..]
+                .iter_mut()
+                .zip(&b[1..])
+                .zip(&self.ax[1..])
+                .zip(&self.s[1..])
+                .zip(&self.z[1..])
+            {
                 let rp = ax + s - bi;
-                self.rp[i] = rp;
+                *rp_i = rp;
                 gap += s * z;
                 bz += bi * z;
                 norm_rp = norm_rp.max(rp.abs());
@@ -581,41 +592,61 @@ impl ReducedQp {
                 break;
             }
             let mu = gap / mi;
-            for i in 1..m {
-                self.inv_s[i] = 1.0 / self.s[i];
-                self.w[i] = self.z[i] * self.inv_s[i];
+            for (((inv_s, w), &s), &z) in self.inv_s[1..]
+                .iter_mut()
+                .zip(&mut self.w[1..])
+                .zip(&self.s[1..])
+                .zip(&self.z[1..])
+            {
+                *inv_s = 1.0 / s;
+                *w = z * *inv_s;
             }
             if self.factorize(p_nz, a_nz).is_err() {
                 return fail(self, ok_at, iteration);
             }
             // Affine (predictor) step.
-            for i in 1..m {
-                self.rc[i] = self.s[i] * self.z[i];
+            for ((rc, &s), &z) in self.rc[1..].iter_mut().zip(&self.s[1..]).zip(&self.z[1..]) {
+                *rc = s * z;
             }
-            self.direction(a_nz);
-            let alpha = self.max_step();
+            let (_, alpha) = self.direction(a_nz);
             let mut mu_aff = 0.0;
-            for i in 1..m {
-                mu_aff += (self.s[i] + alpha * self.ds[i]) * (self.z[i] + alpha * self.dz[i]);
+            for (((&s, &z), &ds), &dz) in self.s[1..]
+                .iter()
+                .zip(&self.z[1..])
+                .zip(&self.ds[1..])
+                .zip(&self.dz[1..])
+            {
+                mu_aff += (s + alpha * ds) * (z + alpha * dz);
             }
             mu_aff /= mi;
             let sigma = (mu_aff / mu).clamp(0.0, 1.0).powi(3);
             // Combined (corrector) step.
-            for i in 1..m {
-                self.rc[i] = self.s[i] * self.z[i] + self.ds[i] * self.dz[i] - sigma * mu;
+            for ((((rc, &s), &z), &ds), &dz) in self.rc[1..]
+                .iter_mut()
+                .zip(&self.s[1..])
+                .zip(&self.z[1..])
+                .zip(&self.ds[1..])
+                .zip(&self.dz[1..])
+            {
+                *rc = s * z + ds * dz - sigma * mu;
             }
-            let dy = self.direction(a_nz);
-            let alpha = (STEP_FRACTION * self.max_step()).min(1.0);
+            let (dy, alpha) = self.direction(a_nz);
+            let alpha = (STEP_FRACTION * alpha).min(1.0);
             if !(alpha.is_finite() && dy.is_finite() && sigma.is_finite()) {
                 return fail(self, ok_at, iteration);
             }
-            for j in 0..n {
-                self.x[j] += alpha * self.rhs[j];
+            for (x, &dx) in self.x.iter_mut().zip(&self.rhs[..n]) {
+                *x += alpha * dx;
             }
             self.z[0] += alpha * dy;
-            for i in 1..m {
-                self.s[i] += alpha * self.ds[i];
-                self.z[i] += alpha * self.dz[i];
+            for (((s, z), &ds), &dz) in self.s[1..]
+                .iter_mut()
+                .zip(&mut self.z[1..])
+                .zip(&self.ds[1..])
+                .zip(&self.dz[1..])
+            {
+                *s += alpha * ds;
+                *z += alpha * dz;
             }
         }
         // The loop ends only at the limit: accepted if that last iterate was within the
@@ -647,9 +678,9 @@ impl ReducedQp {
         for &k in &self.diag_k[..self.n] {
             self.kv[k] += DELTA;
         }
+        let (kv, w) = (&mut self.kv[..], &self.w[..]);
         for pr in &self.products {
-            self.kv[pr.k as usize] +=
-                self.w[pr.row as usize] * a_nz[pr.ia as usize] * a_nz[pr.ib as usize];
+            kv[pr.k as usize] += w[pr.row as usize] * a_nz[pr.ia as usize] * a_nz[pr.ib as usize];
         }
         for &(idx, k) in &self.eq {
             self.kv[k] = a_nz[idx];
@@ -660,72 +691,91 @@ impl ReducedQp {
     }
 
     /// The Newton direction for the current `rc`: `dx` in `rhs[..n]`, `dz`, `ds`;
-    /// returns `dy`.
-    fn direction(&mut self, a_nz: &[f64]) -> f64 {
-        let (n, m) = (self.n, self.m);
+    /// returns `dy` and the largest step in (0, 1] along `(ds, dz)` that keeps
+    /// `s, z ≥ 0` (NaN if the direction is not finite), found in the same pass.
+    fn direction(&mut self, a_nz: &[f64]) -> (f64, f64) {
+        let n = self.n;
         self.t[0] = 0.0;
-        for i in 1..m {
-            self.t[i] = self.w[i] * self.rp[i] - self.rc[i] * self.inv_s[i];
+        for ((((t, &w), &rp), &rc), &inv_s) in self.t[1..]
+            .iter_mut()
+            .zip(&self.w[1..])
+            .zip(&self.rp[1..])
+            .zip(&self.rc[1..])
+            .zip(&self.inv_s[1..])
+        {
+            *t = w * rp - rc * inv_s;
         }
         // rhs = −r_d − Gᵀt, −r_e.
-        for j in 0..n {
-            let (lo, hi) = (self.a_colptr[j], self.a_colptr[j + 1]);
+        let t = &self.t[..];
+        for ((rhs, &rd), col) in self.rhs[..n]
+            .iter_mut()
+            .zip(&self.rd)
+            .zip(self.a_colptr.windows(2))
+        {
+            let (lo, hi) = (col[0], col[1]);
             let mut acc = 0.0;
             for (&r, &v) in self.a_rowval[lo..hi].iter().zip(&a_nz[lo..hi]) {
-                acc += v * self.t[r];
+                acc += v * t[r];
             }
-            self.rhs[j] = -self.rd[j] - acc;
+            *rhs = -rd - acc;
         }
         self.rhs[n] = -self.rp[0];
         self.factor.solve(&mut self.rhs);
         self.gdx.fill(0.0);
-        for j in 0..n {
-            let (lo, hi) = (self.a_colptr[j], self.a_colptr[j + 1]);
-            let dxj = self.rhs[j];
+        let gdx = &mut self.gdx[..];
+        for (&dxj, col) in self.rhs[..n].iter().zip(self.a_colptr.windows(2)) {
+            let (lo, hi) = (col[0], col[1]);
             for (&r, &v) in self.a_rowval[lo..hi].iter().zip(&a_nz[lo..hi]) {
-                self.gdx[r] += v * dxj;
+                gdx[r] += v * dxj;
             }
         }
-        for i in 1..m {
-            self.dz[i] = self.w[i] * (self.gdx[i] + self.rp[i]) - self.rc[i] * self.inv_s[i];
-            self.ds[i] = -self.rp[i] - self.gdx[i];
-        }
-        self.rhs[n]
-    }
-
-    /// The largest step in (0, 1] along `(ds, dz)` keeping `s, z ≥ 0`; NaN if the
-    /// direction is not finite.
-    fn max_step(&self) -> f64 {
         let mut alpha: f64 = 1.0;
         let mut sum = 0.0;
-        for i in 1..self.m {
-            sum += self.ds[i] + self.dz[i];
-            if self.ds[i] < 0.0 {
-                alpha = alpha.min(-self.s[i] / self.ds[i]);
+        for (((((dz_i, ds_i), &gdx), &w), &rp), ((&rc, &inv_s), (&s, &z))) in self.dz[1..]
+            .iter_mut()
+            .zip(&mut self.ds[1..])
+            .zip(&self.gdx[1..])
+            .zip(&self.w[1..])
+            .zip(&self.rp[1..])
+            .zip(
+                self.rc[1..]
+                    .iter()
+                    .zip(&self.inv_s[1..])
+                    .zip(self.s[1..].iter().zip(&self.z[1..])),
+            )
+        {
+            let dz = w * (gdx + rp) - rc * inv_s;
+            let ds = -rp - gdx;
+            *dz_i = dz;
+            *ds_i = ds;
+            sum += ds + dz;
+            if ds < 0.0 {
+                alpha = alpha.min(-s / ds);
             }
-            if self.dz[i] < 0.0 {
-                alpha = alpha.min(-self.z[i] / self.dz[i]);
+            if dz < 0.0 {
+                alpha = alpha.min(-z / dz);
             }
         }
-        if sum.is_finite() {
-            alpha
-        } else {
-            f64::NAN
-        }
+        (self.rhs[n], if sum.is_finite() { alpha } else { f64::NAN })
     }
 
     /// `ax ← Ax` and `atz ← Aᵀz` (all rows, `z[0]` the equality's multiplier).
     fn a_times(&mut self, a_nz: &[f64]) {
         self.ax.fill(0.0);
-        for j in 0..self.n {
-            let (lo, hi) = (self.a_colptr[j], self.a_colptr[j + 1]);
-            let xj = self.x[j];
+        let (ax, z) = (&mut self.ax[..], &self.z[..]);
+        for ((atz, &xj), col) in self
+            .atz
+            .iter_mut()
+            .zip(&self.x)
+            .zip(self.a_colptr.windows(2))
+        {
+            let (lo, hi) = (col[0], col[1]);
             let mut acc = 0.0;
             for (&r, &v) in self.a_rowval[lo..hi].iter().zip(&a_nz[lo..hi]) {
-                self.ax[r] += v * xj;
-                acc += v * self.z[r];
+                ax[r] += v * xj;
+                acc += v * z[r];
             }
-            self.atz[j] = acc;
+            *atz = acc;
         }
     }
 
