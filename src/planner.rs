@@ -112,7 +112,8 @@ fn coarse_steps(problem: &Problem) -> usize {
 }
 use crate::profile::SpeedProfile;
 use crate::sqp::{
-    self, Multipliers, NoClock, Sqp, SqpResult, SqpSettings, SqpStatus, StartPoint, Stopwatch,
+    self, KinkWeight, Multipliers, NoClock, Sqp, SqpResult, SqpSettings, SqpStatus, StartPoint,
+    Stopwatch,
 };
 use std::time::Duration;
 
@@ -652,22 +653,43 @@ impl Planner {
         // relaxed and binned DPs often return the same path (on the peer sweep's 120
         // problems, skipping the repeats saved 2 199 of 89 470 SQP iterations, 2.5 %,
         // and changed no plan).
-        let mut polished_fresh: Vec<(&[f64], bool)> = Vec::new();
-        for (sol, pass, fresh) in passes {
+        //
+        // Each path polished with the augmentation is polished a second time, on a fresh
+        // workspace, with the kink term weighted by each step's own curvature
+        // ([`KinkWeight::OwnStep`]) instead of also by the largest of all steps. The
+        // weight shapes the QP where both branches of eq. 10 are active, and the two
+        // polishes of one path end in different local optima often enough to matter: on
+        // the 120 problems of the peer sweep this lowered 5 plans by 0.01–0.48 % with
+        // Clarabel, each below every solver's best before (vehicle 2 / map type 5 /
+        // 700 m at 7 m/s, N = 300: 263.27 → 262.01 kWs), and 11 by 0.001–0.72 % with the
+        // reduced solver (116 → 119 within 0.1 % of the best before), raising none (a
+        // fresh workspace leaves the others' runs as they were), for 25 % more SQP
+        // iterations. Weighting every polish this way instead left 2 of the 120
+        // problems above 0.1 % with Clarabel.
+        let polishes = passes.into_iter().flat_map(|(sol, pass, fresh)| {
+            let own = pass.then_some((sol, pass, KinkWeight::OwnStep, true));
+            std::iter::once((sol, pass, KinkWeight::AllSteps, fresh)).chain(own)
+        });
+        let mut polished_fresh: Vec<(&[f64], bool, KinkWeight)> = Vec::new();
+        for (sol, pass, kink_weight, fresh) in polishes {
             let Some(sol) = sol else { continue };
             if fresh {
-                let start = (sol.profile.speeds_mps.as_slice(), pass);
+                let start = (sol.profile.speeds_mps.as_slice(), pass, kink_weight);
                 if polished_fresh.contains(&start) {
                     continue;
                 }
                 polished_fresh.push(start);
             }
-            self.sqp.settings.hessian_augment = pass;
             let mut own;
             let planner = if fresh {
-                own = Planner::new(self.sqp.settings.clone());
+                own = Planner::new(SqpSettings {
+                    hessian_augment: pass,
+                    kink_weight,
+                    ..self.sqp.settings.clone()
+                });
                 &mut own
             } else {
+                self.sqp.settings.hessian_augment = pass;
                 &mut *self
             };
             if let Some(direct) =

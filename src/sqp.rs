@@ -32,7 +32,8 @@
 //! speed bound), which leaves the QP step unchanged while the active set holds; then a
 //! modified Cholesky factorization of the tridiagonal result (`modified_ldl`), with a
 //! small floor. Both are relaxed while the model proves too pessimistic (see
-//! `Convexification`). The multipliers `λ, μ` come from the previous QP (cold: `λ = 1`
+//! `Convexification`). The weight `ρ|∇c|²` of a kink's term is set by [`KinkWeight`].
+//! The multipliers `λ, μ` come from the previous QP (cold: `λ = 1`
 //! on the active branch). The QP's sparsity is fixed by N, so it is built once and only
 //! its values are updated ([`clarabel::solver::DefaultSolver::update_data`]).
 //!
@@ -124,6 +125,8 @@ pub struct SqpSettings {
     pub hessian_floor: f64,
     /// Convexify with ρ·∇c∇cᵀ of the active constraints before the modified Cholesky.
     pub hessian_augment: bool,
+    /// The weight of that term at a kink of eq. 10 (both branches active).
+    pub kink_weight: KinkWeight,
     /// Accepted iterations over which [`SqpSettings::tol_stagnation`] is measured; 0
     /// turns the test off.
     pub stagnation_window: usize,
@@ -152,6 +155,7 @@ impl Default for SqpSettings {
             penalty_nu: 1e3,
             hessian_floor: 1e-6,
             hessian_augment: true,
+            kink_weight: KinkWeight::AllSteps,
             stagnation_window: 10,
             tol_stagnation: 1e-5,
             qp_max_iter: 60,
@@ -159,6 +163,25 @@ impl Default for SqpSettings {
             time_budget: None,
         }
     }
+}
+
+/// The weight `γ` of the Hessian's augmentation term `ρ·∇c∇cᵀ`, `ρ = γ/|∇c|²`, at a
+/// step where both branches of eq. 10 are active (`c` their difference, the kink).
+///
+/// The term has to dominate the step's own curvature; [`KinkWeight::AllSteps`] also
+/// raises it to `augment_scale` × the largest curvature of all steps, which keeps the
+/// long first steps on their kinks. At fine grids that largest entry grows as 1/Δt² and
+/// can be orders of magnitude above a coasting step's own, so the two weights give the
+/// QP different shapes and the polish can end in different local optima: the planner's
+/// cold start polishes its direct DP paths with both ([`crate::planner`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum KinkWeight {
+    /// The larger of the step's own curvature scale and `augment_scale` × the largest
+    /// of all steps (the speed and acceleration bounds' terms always use this one).
+    #[default]
+    AllSteps,
+    /// The step's own curvature scale (at least the Hessian floor).
+    OwnStep,
 }
 
 /// The solver of the SQP's QPs; both take the same data and tolerances (10⁻⁸).
@@ -994,6 +1017,15 @@ impl Sqp {
                 .max(blk.1.abs())
                 .max(blk.2.abs())
                 .max(augment_scale * gamma_all);
+            let gamma_kink = match self.settings.kink_weight {
+                KinkWeight::AllSteps => gamma,
+                KinkWeight::OwnStep => self
+                    .settings
+                    .hessian_floor
+                    .max(blk.0.abs())
+                    .max(blk.1.abs())
+                    .max(blk.2.abs()),
+            };
             let lam = mult.branch.get(step).copied().unwrap_or([0.0, 0.0]);
             if lam[0] > 1e-6 && lam[1] > 1e-6 {
                 let lo_node = step.saturating_sub(lay.k_pen);
@@ -1004,7 +1036,7 @@ impl Sqp {
                 ];
                 let nrm2 = g[0] * g[0] + g[1] * g[1];
                 if nrm2 > 1e-300 {
-                    let rho = gamma / nrm2;
+                    let rho = gamma_kink / nrm2;
                     blk.0 += rho * g[0] * g[0];
                     blk.1 += rho * g[0] * g[1];
                     blk.2 += rho * g[1] * g[1];
