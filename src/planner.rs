@@ -664,8 +664,11 @@ impl Planner {
         // 700 m at 7 m/s, N = 300: 263.27 → 262.01 kWs), and 11 by 0.001–0.72 % with the
         // reduced solver (116 → 119 within 0.1 % of the best before), raising none (a
         // fresh workspace leaves the others' runs as they were), for 25 % more SQP
-        // iterations. Weighting every polish this way instead left 2 of the 120
-        // problems above 0.1 % with Clarabel.
+        // iterations. In the study (Δt = 0.5 s) it lowered seven cells by 0.01–0.88 %;
+        // the three with a transient penalty rose by 0.07–0.09 %, through the
+        // continuation from the (now lower) unpenalized optimum in `plan_with_clock`.
+        // Weighting every polish this way instead left 2 of the 120 problems above
+        // 0.1 % with Clarabel.
         let polishes = passes.into_iter().flat_map(|(sol, pass, fresh)| {
             let own = pass.then_some((sol, pass, KinkWeight::OwnStep, true));
             std::iter::once((sol, pass, KinkWeight::AllSteps, fresh)).chain(own)
