@@ -1010,21 +1010,16 @@ impl Sqp {
             // torque's dependence on the acceleration, and at N = 300 it swamped the true
             // curvature of the coasting steps — QP steps a fraction of the Newton step,
             // the actual decrease twice the predicted one for hundreds of iterations.
-            let gamma = self
+            let own = self
                 .settings
                 .hessian_floor
                 .max(blk.0.abs())
                 .max(blk.1.abs())
-                .max(blk.2.abs())
-                .max(augment_scale * gamma_all);
+                .max(blk.2.abs());
+            let gamma = own.max(augment_scale * gamma_all);
             let gamma_kink = match self.settings.kink_weight {
                 KinkWeight::AllSteps => gamma,
-                KinkWeight::OwnStep => self
-                    .settings
-                    .hessian_floor
-                    .max(blk.0.abs())
-                    .max(blk.1.abs())
-                    .max(blk.2.abs()),
+                KinkWeight::OwnStep => own,
             };
             let lam = mult.branch.get(step).copied().unwrap_or([0.0, 0.0]);
             if lam[0] > 1e-6 && lam[1] > 1e-6 {
