@@ -176,3 +176,15 @@ fn a_polish_on_a_fresh_planner_depends_only_on_its_start() {
     assert_eq!(a.profile.speeds_mps, b.profile.speeds_mps);
     assert_eq!(a.energy.total_j.to_bits(), b.energy.total_j.to_bits());
 }
+
+#[test]
+fn planner_polishes_the_direct_paths_with_both_kink_weights() {
+    // Vehicle 2 / map type 5 / 700 m at 7 m/s, N = 300: 263.27 kWs with one kink weight
+    // (every solver of the peer sweep at 5743c41 above that); the per-step DP's path
+    // polished with the kink term on each step's own curvature ends at 262.01.
+    let p = problem("type2", "type5", 700.0, 7.0, 300);
+    let plan = Planner::default().plan(&p).result;
+    let e = plan.energy.total_j / 1e3;
+    assert!(e <= 262.1, "planner {e:.3} kWs, one kink weight 263.27 kWs");
+    assert!(p.constraint_violation(&plan.profile).is_feasible(1e-6));
+}
