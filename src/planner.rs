@@ -112,8 +112,8 @@ fn coarse_steps(problem: &Problem) -> usize {
 }
 use crate::profile::SpeedProfile;
 use crate::sqp::{
-    self, KinkWeight, Multipliers, NoClock, Sqp, SqpResult, SqpSettings, SqpStatus, StartPoint,
-    Stopwatch,
+    self, KinkWeight, KnownOptimum, Multipliers, NoClock, Sqp, SqpResult, SqpSettings, SqpStatus,
+    StartPoint, Stopwatch,
 };
 use std::time::Duration;
 
@@ -455,6 +455,9 @@ impl Planner {
         // SQP and interior-point iterations of every run.
         let mut iterations = (0, 0);
         let mut best: Option<Plan> = None;
+        // The optima of the polishes on the problem's grid so far: a later polish that
+        // reaches one of them stops there ([`SqpStatus::SameBasin`]).
+        let mut known: Vec<KnownOptimum> = Vec::new();
         let keep =
             |p: &Problem, best: &mut Option<Plan>, plan: Plan, iterations: &mut (usize, usize)| {
                 iterations.0 += plan.result.iterations;
@@ -545,6 +548,7 @@ impl Planner {
             }
             if let Some(cand) = winner {
                 let mult = same_grid.then(|| cand.result.multipliers.clone());
+                self.sqp.known_optima.clone_from(&known);
                 let full = self.polish_warm_until(
                     problem,
                     &cand.result.profile,
@@ -555,6 +559,7 @@ impl Planner {
                     clock,
                 );
                 if let Some(full) = full {
+                    self.note_known(problem, &full, &mut known);
                     keep(problem, &mut best, full, &mut iterations);
                 }
             }
@@ -695,9 +700,11 @@ impl Planner {
                 self.sqp.settings.hessian_augment = pass;
                 &mut *self
             };
+            planner.sqp.known_optima.clone_from(&known);
             if let Some(direct) =
                 planner.polish_until(problem, &sol.profile, Start::Dp, deadline, cut, clock)
             {
+                planner.note_known(problem, &direct, &mut known);
                 keep(problem, &mut best, direct, &mut iterations);
             }
         }
@@ -712,12 +719,14 @@ impl Planner {
             .map(|p| (model.evaluate(&p).total_j, p))
             .min_by(|a, b| a.0.total_cmp(&b.0));
         if let Some((_, seed)) = pg {
+            self.sqp.known_optima.clone_from(&known);
             if let Some(direct) =
                 self.polish_until(problem, &seed, Start::PulseGlide, deadline, cut, clock)
             {
                 keep(problem, &mut best, direct, &mut iterations);
             }
         }
+        self.sqp.known_optima.clear();
         let mut plan = match best {
             Some(b) => b,
             None => {
@@ -736,6 +745,18 @@ impl Planner {
         (plan.result.iterations, plan.result.qp_iterations) = iterations;
         plan.result.solve_time = clock.elapsed().saturating_sub(t_start);
         plan
+    }
+
+    /// Adds `plan` to `known` if its run ended at an optimum (not cut short by the time
+    /// budget, a failed QP, or a known optimum).
+    fn note_known(&self, problem: &Problem, plan: &Plan, known: &mut Vec<KnownOptimum>) {
+        use SqpStatus::*;
+        if matches!(
+            plan.result.status,
+            Solved | Stalled | Stagnated | MaxIterations
+        ) {
+            known.push(self.sqp.known_optimum(problem, &plan.result));
+        }
     }
 
     /// Polishes any guess (resampled to the problem's grid and projected) with the SQP.

@@ -62,6 +62,12 @@
 //! iterations, but moved three of the 120 cold plans by more than 0.1 % — one lower, two
 //! higher by 0.38 % and 0.42 % — for 4 % fewer iterations; not adopted.)
 //!
+//! A run given the optima already found on its problem ([`Sqp::known_optima`]: the cold
+//! start's earlier polishes) stops as [`SqpStatus::SameBasin`] once an accepted iterate is
+//! within [`SAME_BASIN_MPS`] of one at every node with no lower merit `φ`. On the peer
+//! sweep's 120 cold starts that saved 1.7–1.8 % of the SQP iterations (either QP solver)
+//! and moved no plan's energy.
+//!
 //! # Requirements on the problem
 //! The start point must satisfy the linear constraints; [`project`] makes any guess do so.
 //!
@@ -243,6 +249,10 @@ pub enum SqpStatus {
     Stagnated,
     /// A QP failed (numerical error); the last accepted iterate is returned.
     QpFailed,
+    /// An accepted iterate came within [`SAME_BASIN_MPS`] of an optimum already found
+    /// ([`Sqp::known_optima`]) at no lower merit: the run would end there, so it stops
+    /// and returns that iterate.
+    SameBasin,
 }
 
 impl SqpStatus {
@@ -255,6 +265,7 @@ impl SqpStatus {
             SqpStatus::TimeBudget => "TimeBudget",
             SqpStatus::Stagnated => "Stagnated",
             SqpStatus::QpFailed => "QpFailed",
+            SqpStatus::SameBasin => "SameBasin",
         }
     }
 }
@@ -694,8 +705,25 @@ struct Linearization {
 pub struct Sqp {
     /// Settings.
     pub settings: SqpSettings,
+    /// Optima already found on this problem: a run whose accepted iterate comes within
+    /// [`SAME_BASIN_MPS`] of one of them at no lower merit stops as
+    /// [`SqpStatus::SameBasin`]. Empty by default (and for every warm re-plan).
+    pub known_optima: Vec<KnownOptimum>,
     workspace: Option<Workspace>,
 }
+
+/// An optimum already found on the problem being solved ([`Sqp::known_optima`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct KnownOptimum {
+    /// Its node speeds `v_0 … v_N`, m/s.
+    pub speeds_mps: Vec<f64>,
+    /// Its merit `φ`, kJ (its battery energy when it is feasible).
+    pub merit_kj: f64,
+}
+
+/// How close (largest node-speed difference, m/s) an accepted iterate must come to a
+/// known optimum, at no lower merit, for a run to stop as [`SqpStatus::SameBasin`].
+pub const SAME_BASIN_MPS: f64 = 0.01;
 
 impl std::fmt::Debug for Sqp {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -838,7 +866,23 @@ impl Sqp {
     pub fn new(settings: SqpSettings) -> Self {
         Self {
             settings,
+            known_optima: Vec::new(),
             workspace: None,
+        }
+    }
+
+    /// `result` as a known optimum of `problem` (its speeds and merit), for
+    /// [`Sqp::known_optima`].
+    pub fn known_optimum(&self, problem: &Problem, result: &SqpResult) -> KnownOptimum {
+        let k_pen = if problem.request.penalty.is_active() {
+            problem.request.penalty.window_steps(problem.dt_s)
+        } else {
+            0
+        };
+        let v = &result.profile.speeds_mps;
+        KnownOptimum {
+            speeds_mps: v.clone(),
+            merit_kj: self.merit(&self.linearize(problem, v, k_pen)),
         }
     }
 
@@ -1457,6 +1501,18 @@ impl Sqp {
                     radius = (0.5 * dnorm).max(self.settings.tr_min_mps);
                 }
                 accepted_merits.push(phi);
+                let known = self.known_optima.iter().any(|k| {
+                    phi >= k.merit_kj
+                        && k.speeds_mps.len() == v.len()
+                        && k.speeds_mps
+                            .iter()
+                            .zip(&v)
+                            .all(|(a, b)| (a - b).abs() <= SAME_BASIN_MPS)
+                });
+                if known {
+                    status = SqpStatus::SameBasin;
+                    break;
+                }
                 let w = self.settings.stagnation_window;
                 if w > 0 && accepted_merits.len() > w {
                     let before = accepted_merits[accepted_merits.len() - 1 - w];

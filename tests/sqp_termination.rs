@@ -1,10 +1,11 @@
 //! The SQP's stagnation stop: a run whose merit has stopped falling ends there, as
-//! [`SqpStatus::Stagnated`], instead of crawling to the iteration limit.
+//! [`SqpStatus::Stagnated`], instead of crawling to the iteration limit; and the
+//! same-basin stop, [`SqpStatus::SameBasin`].
 
 mod common;
 use common::*;
 use speed_advisor::planner::{Planner, PULSE_COUNTS};
-use speed_advisor::sqp::{SqpSettings, SqpStatus};
+use speed_advisor::sqp::{self, NoClock, Sqp, SqpSettings, SqpStatus, StartPoint, SAME_BASIN_MPS};
 
 /// Vehicle 1 / map type 5 / 2100 m at 7 m/s, N = 300, polished from the 12-pulse
 /// pulse-and-glide seed: without the stop the run crawls (steps of about 2·10⁻⁵ m/s,
@@ -52,4 +53,61 @@ fn a_crawling_polish_stops_stagnated_near_where_the_limit_would_leave_it() {
     let start_kj = accepted[accepted.len() - w].merit_kj;
     assert!(start_kj - end_kj <= settings.tol_stagnation * end_kj);
     assert!(start_kj >= end_kj);
+}
+
+/// The same-basin stop: a run that reaches an optimum already found on the problem
+/// ([`Sqp::known_optima`]) stops there as [`SqpStatus::SameBasin`], after the same
+/// iterations as the run that found it up to the stop, with every node within
+/// [`SAME_BASIN_MPS`] of that optimum and no lower merit. An optimum of higher merit than
+/// the run reaches never stops it.
+#[test]
+fn a_polish_that_reaches_a_known_optimum_stops_there() {
+    let p = problem("type1", "type2", 350.0, 7.0, 100);
+    let seed =
+        sqp::project(&p, &p.pulse_and_glide(4, 1.0).expect("a 4-pulse seed")).expect("projected");
+    let start = StartPoint {
+        profile: seed.clone(),
+        multipliers: None,
+    };
+    let settings = SqpSettings::default();
+    let mut first = Sqp::new(settings.clone());
+    let found = first.solve(&p, &start, &NoClock);
+    assert!(
+        matches!(found.status, SqpStatus::Solved | SqpStatus::Stagnated),
+        "{:?}",
+        found.status
+    );
+    assert!(found.iterations > 5, "{} iterations", found.iterations);
+
+    let mut second = Sqp::new(settings.clone());
+    second.known_optima = vec![first.known_optimum(&p, &found)];
+    let stopped = second.solve(&p, &start, &NoClock);
+    assert_eq!(stopped.status, SqpStatus::SameBasin);
+    assert!(stopped.iterations < found.iterations);
+    for (a, b) in stopped.record.iter().zip(&found.record) {
+        assert_eq!(a.merit_kj, b.merit_kj);
+    }
+    let gap = stopped
+        .profile
+        .speeds_mps
+        .iter()
+        .zip(&found.profile.speeds_mps)
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    assert!(gap <= SAME_BASIN_MPS, "{gap} m/s");
+    assert!(stopped.energy.total_j >= found.energy.total_j);
+    assert!(p.constraint_violation(&stopped.profile).is_feasible(1e-6));
+
+    // The start point as a "known optimum": every accepted iterate has a lower merit,
+    // so the run goes on as the first did.
+    let mut third = Sqp::new(settings);
+    let seed_result = {
+        let mut s = found.clone();
+        s.profile = seed;
+        s
+    };
+    third.known_optima = vec![first.known_optimum(&p, &seed_result)];
+    let again = third.solve(&p, &start, &NoClock);
+    assert_eq!(again.status, found.status);
+    assert_eq!(again.iterations, found.iterations);
+    assert_eq!(again.energy.total_j, found.energy.total_j);
 }
