@@ -755,7 +755,10 @@ impl Planner {
             plan.result.status,
             Solved | Stalled | Stagnated | MaxIterations
         ) {
-            known.push(self.sqp.known_optimum(problem, &plan.result));
+            known.push(
+                self.sqp
+                    .known_optimum(problem, &plan.result.profile.speeds_mps),
+            );
         }
     }
 

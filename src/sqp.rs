@@ -733,6 +733,15 @@ impl std::fmt::Debug for Sqp {
     }
 }
 
+/// Steps of the transient penalty's window on `problem`'s grid; 0 without a penalty.
+fn penalty_window(problem: &Problem) -> usize {
+    if problem.request.penalty.is_active() {
+        problem.request.penalty.window_steps(problem.dt_s)
+    } else {
+        0
+    }
+}
+
 /// Tolerance of every QP (gap, absolute and relative, and feasibility).
 const QP_TOL: f64 = 1e-8;
 
@@ -871,18 +880,12 @@ impl Sqp {
         }
     }
 
-    /// `result` as a known optimum of `problem` (its speeds and merit), for
-    /// [`Sqp::known_optima`].
-    pub fn known_optimum(&self, problem: &Problem, result: &SqpResult) -> KnownOptimum {
-        let k_pen = if problem.request.penalty.is_active() {
-            problem.request.penalty.window_steps(problem.dt_s)
-        } else {
-            0
-        };
-        let v = &result.profile.speeds_mps;
+    /// The node speeds `v` (of a plan of `problem`) as a known optimum, with their merit,
+    /// for [`Sqp::known_optima`].
+    pub fn known_optimum(&self, problem: &Problem, v: &[f64]) -> KnownOptimum {
         KnownOptimum {
-            speeds_mps: v.clone(),
-            merit_kj: self.merit(&self.linearize(problem, v, k_pen)),
+            speeds_mps: v.to_vec(),
+            merit_kj: self.merit(&self.linearize(problem, v, penalty_window(problem))),
         }
     }
 
@@ -1302,11 +1305,7 @@ impl Sqp {
     ) -> SqpResult {
         let t_start = clock.elapsed();
         let n = problem.n_steps;
-        let k_pen = if problem.request.penalty.is_active() {
-            problem.request.penalty.window_steps(problem.dt_s)
-        } else {
-            0
-        };
+        let k_pen = penalty_window(problem);
         let mut ws = self.workspace_for(n, k_pen);
         let start_iterate = start
             .multipliers
@@ -1949,11 +1948,7 @@ mod workspace_tests {
             let mut req = Request::stop_to_stop(350.0, 7.0).with_steps(n);
             req.penalty = TransientPenalty::with_fraction(penalty);
             let p = Problem::new(car, pt, req).unwrap();
-            let k_pen = if p.request.penalty.is_active() {
-                p.request.penalty.window_steps(p.dt_s)
-            } else {
-                0
-            };
+            let k_pen = penalty_window(&p);
             for v in two_iterates(&p) {
                 let mut objective = Vec::new();
                 for qp_solver in [QpSolver::Clarabel, QpSolver::Reduced] {

@@ -80,7 +80,7 @@ fn a_polish_that_reaches_a_known_optimum_stops_there() {
     assert!(found.iterations > 5, "{} iterations", found.iterations);
 
     let mut second = Sqp::new(settings.clone());
-    second.known_optima = vec![first.known_optimum(&p, &found)];
+    second.known_optima = vec![first.known_optimum(&p, &found.profile.speeds_mps)];
     let stopped = second.solve(&p, &start, &NoClock);
     assert_eq!(stopped.status, SqpStatus::SameBasin);
     assert!(stopped.iterations < found.iterations);
@@ -100,12 +100,7 @@ fn a_polish_that_reaches_a_known_optimum_stops_there() {
     // The start point as a "known optimum": every accepted iterate has a lower merit,
     // so the run goes on as the first did.
     let mut third = Sqp::new(settings);
-    let seed_result = {
-        let mut s = found.clone();
-        s.profile = seed;
-        s
-    };
-    third.known_optima = vec![first.known_optimum(&p, &seed_result)];
+    third.known_optima = vec![first.known_optimum(&p, &seed.speeds_mps)];
     let again = third.solve(&p, &start, &NoClock);
     assert_eq!(again.status, found.status);
     assert_eq!(again.iterations, found.iterations);
