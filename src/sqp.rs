@@ -66,7 +66,15 @@
 //! start's earlier polishes) stops as [`SqpStatus::SameBasin`] once an accepted iterate is
 //! within [`SAME_BASIN_MPS`] of one at every node with no lower merit `φ`. On the peer
 //! sweep's 120 cold starts that saved 1.7–1.8 % of the SQP iterations (either QP solver)
-//! and moved no plan's energy.
+//! and moved no plan's energy. Such a run whose merit after [`OUTCLASSED_AT_ITERATION`]
+//! (120) iterations is still more than [`OUTCLASSED_MARGIN`] (5 %) above the best known
+//! optimum's stops as [`SqpStatus::Outclassed`]: the cold start's polishes of the DP paths
+//! start as staircases two to three times the optimum, and those that have not come
+//! within 5 % of the best plan by then crawl on to the iteration limit far above it
+//! (vehicle 1 / map type 1 / 350 m, N = 300: eight of 13 polishes, 36–70 % above). On the
+//! 120 cold starts that saved another 3.9 % of the SQP iterations and moved no plan's
+//! energy; stopping at iteration 40, or within 10 % at iteration 100, lost plans by 0.12 %
+//! and more (their winners were still that far above).
 //!
 //! # Requirements on the problem
 //! The start point must satisfy the linear constraints; [`project`] makes any guess do so.
@@ -253,6 +261,10 @@ pub enum SqpStatus {
     /// ([`Sqp::known_optima`]) at no lower merit: the run would end there, so it stops
     /// and returns that iterate.
     SameBasin,
+    /// After [`OUTCLASSED_AT_ITERATION`] iterations the merit was still more than
+    /// [`OUTCLASSED_MARGIN`] above the best optimum already found
+    /// ([`Sqp::known_optima`]): the run is given up and returns its iterate.
+    Outclassed,
 }
 
 impl SqpStatus {
@@ -266,6 +278,7 @@ impl SqpStatus {
             SqpStatus::Stagnated => "Stagnated",
             SqpStatus::QpFailed => "QpFailed",
             SqpStatus::SameBasin => "SameBasin",
+            SqpStatus::Outclassed => "Outclassed",
         }
     }
 }
@@ -724,6 +737,14 @@ pub struct KnownOptimum {
 /// How close (largest node-speed difference, m/s) an accepted iterate must come to a
 /// known optimum, at no lower merit, for a run to stop as [`SqpStatus::SameBasin`].
 pub const SAME_BASIN_MPS: f64 = 0.01;
+
+/// The iteration at which a run given known optima ([`Sqp::known_optima`]) is compared
+/// with the best of them ([`SqpStatus::Outclassed`]).
+pub const OUTCLASSED_AT_ITERATION: usize = 120;
+
+/// How far above the best known optimum's merit (relative) a run's merit may still be at
+/// [`OUTCLASSED_AT_ITERATION`] without being given up.
+pub const OUTCLASSED_MARGIN: f64 = 0.05;
 
 impl std::fmt::Debug for Sqp {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -1347,7 +1368,19 @@ impl Sqp {
             within(&lin).then(|| (phi, v.clone(), mult.clone()));
         // The merit at the start and after each accepted iteration.
         let mut accepted_merits = vec![phi];
+        // The best known optimum's merit, for the outclassed stop.
+        let best_known = self
+            .known_optima
+            .iter()
+            .map(|k| k.merit_kj)
+            .fold(f64::INFINITY, f64::min);
         while iterations < self.settings.max_iter {
+            if iterations == OUTCLASSED_AT_ITERATION
+                && phi - best_known > OUTCLASSED_MARGIN * best_known.abs()
+            {
+                status = SqpStatus::Outclassed;
+                break;
+            }
             if let Some(budget) = self.settings.time_budget {
                 if clock.elapsed().saturating_sub(t_start) >= budget {
                     status = SqpStatus::TimeBudget;

@@ -4,8 +4,12 @@
 
 mod common;
 use common::*;
+use speed_advisor::dp;
 use speed_advisor::planner::{Planner, PULSE_COUNTS};
-use speed_advisor::sqp::{self, NoClock, Sqp, SqpSettings, SqpStatus, StartPoint, SAME_BASIN_MPS};
+use speed_advisor::sqp::{
+    self, KnownOptimum, NoClock, Sqp, SqpSettings, SqpStatus, StartPoint, OUTCLASSED_AT_ITERATION,
+    OUTCLASSED_MARGIN, SAME_BASIN_MPS,
+};
 
 /// Vehicle 1 / map type 5 / 2100 m at 7 m/s, N = 300, polished from the 12-pulse
 /// pulse-and-glide seed: without the stop the run crawls (steps of about 2·10⁻⁵ m/s,
@@ -105,4 +109,56 @@ fn a_polish_that_reaches_a_known_optimum_stops_there() {
     assert_eq!(again.status, found.status);
     assert_eq!(again.iterations, found.iterations);
     assert_eq!(again.energy.total_j, found.energy.total_j);
+}
+
+/// A run given known optima whose merit after [`OUTCLASSED_AT_ITERATION`] iterations is
+/// still more than [`OUTCLASSED_MARGIN`] above the best of them stops there as
+/// [`SqpStatus::Outclassed`], with the same iterations as the run without them up to the
+/// stop; one within the margin runs on as it would have. The start: the relaxed DP's path
+/// on vehicle 1 / map type 1 / 350 m at N = 300, which crawls to the iteration limit at
+/// about 111 kWs (the cold plan: 65.5 kWs).
+#[test]
+fn a_polish_far_above_a_known_optimum_late_in_its_run_is_given_up() {
+    let p = problem("type1", "type1", 350.0, 7.0, 300);
+    let relaxed = dp::solve_relaxed(&p, dp::RELAXED_SPEED_STEP_MPS).expect("a relaxed DP path");
+    let start = StartPoint {
+        profile: sqp::project(&p, &relaxed.over.profile).expect("projected"),
+        multipliers: None,
+    };
+    let settings = SqpSettings::default();
+    let free = Sqp::new(settings.clone()).solve(&p, &start, &NoClock);
+    assert!(
+        free.iterations > OUTCLASSED_AT_ITERATION,
+        "{} iterations ({:?}): the start no longer crawls",
+        free.iterations,
+        free.status
+    );
+    // The merit after OUTCLASSED_AT_ITERATION iterations (the next iteration's start).
+    let merit = free.record[OUTCLASSED_AT_ITERATION].merit_kj;
+    // Far from this run's iterates, so the same-basin stop cannot enter.
+    let elsewhere = sqp::project(&p, &p.pulse_and_glide(1, 1.0).expect("a 1-pulse seed"))
+        .expect("projected")
+        .speeds_mps;
+    let known = |merit_kj: f64| KnownOptimum {
+        speeds_mps: elsewhere.clone(),
+        merit_kj,
+    };
+
+    let mut outclassed = Sqp::new(settings.clone());
+    outclassed.known_optima = vec![known(merit / (1.0 + 1.2 * OUTCLASSED_MARGIN))];
+    let stopped = outclassed.solve(&p, &start, &NoClock);
+    assert_eq!(stopped.status, SqpStatus::Outclassed);
+    assert_eq!(stopped.iterations, OUTCLASSED_AT_ITERATION);
+    for (a, b) in stopped.record.iter().zip(&free.record) {
+        assert_eq!(a.merit_kj, b.merit_kj);
+    }
+    assert!(stopped.energy.total_j >= free.energy.total_j);
+    assert!(p.constraint_violation(&stopped.profile).is_feasible(1e-6));
+
+    let mut within = Sqp::new(settings);
+    within.known_optima = vec![known(merit / (1.0 + 0.8 * OUTCLASSED_MARGIN))];
+    let again = within.solve(&p, &start, &NoClock);
+    assert_eq!(again.status, free.status);
+    assert_eq!(again.iterations, free.iterations);
+    assert_eq!(again.energy.total_j, free.energy.total_j);
 }
