@@ -13,6 +13,7 @@ speed_advisor:
     warm_max_iterations: 20
     time_budget_ms: 0.0          # 0: no wall-time budget per plan (launch_notes.md: why)
     warm_time_budget_ms: 50.0    # wall-time budget of a warm re-plan; 0: none
+    first_plan_budget_ms: 50.0   # wall-time budget of a new stop's first plan, the whole plan at the next state; 0: none
     dead_band_mps: 0.3           # the advised speed moves only by more than this
     hold_speed_tol_mps: 0.2      # re-plans keep the solved plan while the speed is within this of it (0: always solve)
     hold_distance_tol_m: 2.0     # ... and the distance to go within this

@@ -122,6 +122,14 @@ pub struct AdvisorConfig {
     /// applies). A re-plan cut by it publishes its best valid iterate as `CONVERGING`,
     /// and the next re-plan continues from there.
     pub warm_time_budget: Option<Duration>,
+    /// Wall-time budget of a new segment's first plan (the smaller of this and
+    /// `time_budget` applies), so that advice follows a new stop at once. A first plan
+    /// cut by it is published as `CONVERGING`; the next vehicle state, due or not, then
+    /// makes the whole cold plan (under `time_budget` only) for the first plan's request,
+    /// and the advisor re-plans from that plan as from any other. Under a stopwatch that
+    /// never runs out ([`crate::sqp::NoClock`]: replay, simulation) the first plan is the
+    /// whole cold plan and this changes nothing.
+    pub first_plan_budget: Option<Duration>,
     /// Dead band of the advised speed, m/s.
     pub dead_band_mps: f64,
     /// Event-triggered re-planning: a due re-plan keeps the last solved plan (its tail,
@@ -164,6 +172,7 @@ impl Default for AdvisorConfig {
             warm_max_iterations: 20,
             time_budget: None,
             warm_time_budget: None,
+            first_plan_budget: None,
             dead_band_mps: 0.3,
             hold_speed_tol_mps: 0.2,
             hold_distance_tol_m: 2.0,
@@ -311,6 +320,9 @@ struct Segment {
     /// The previous solved plan was `OPTIMAL`, for this speed limit: it may be held.
     holdable: Option<f64>,
     last_plan_s: f64,
+    /// The request of a first plan cut by `first_plan_budget`, and when it was made: the
+    /// next vehicle state makes its whole cold plan.
+    refine: Option<(Problem, f64)>,
 }
 
 /// The advisor.
@@ -765,6 +777,7 @@ impl Advisor {
                     last: None,
                     holdable: None,
                     last_plan_s: f64::NEG_INFINITY,
+                    refine: None,
                 });
                 self.shown_speed_mps = self.last_state.map_or(0.0, |(s, _)| s.speed_mps);
                 // Plan at once if the vehicle's state is known.
@@ -853,7 +866,7 @@ impl Advisor {
         }
         // A small tolerance so that states on a regular grid (t = k·0.1 s, summed in floating
         // point) re-plan on every period, not one state late.
-        if now_s - seg.last_plan_s < self.config.replan_period_s - 1e-6 {
+        if now_s - seg.last_plan_s < self.config.replan_period_s - 1e-6 && seg.refine.is_none() {
             return None;
         }
         Some(self.replan(now_s, clock))
@@ -929,7 +942,49 @@ impl Advisor {
         })
     }
 
+    /// A re-plan: first, if the segment's first plan was cut by `first_plan_budget`, the
+    /// whole cold plan of that plan's request, which becomes the plan to continue from
+    /// (dated when the first plan was made); then [`Advisor::plan_now`].
     fn replan(&mut self, now_s: f64, clock: &dyn Stopwatch) -> Advice {
+        let Some((first, at)) = self.segment.as_mut().and_then(|s| s.refine.take()) else {
+            return self.plan_now(now_s, clock);
+        };
+        let settings = self.planner.settings_mut();
+        settings.time_budget = self.config.time_budget;
+        settings.max_iter = SqpSettings::default().max_iter;
+        let full = self.planner.plan_with_clock(&first, clock).result;
+        let valid = full.status != SqpStatus::QpFailed
+            && full.profile.speeds_mps.iter().all(|v| v.is_finite())
+            && first
+                .constraint_violation(&full.profile)
+                .is_feasible(VALID_TOL);
+        let (iterations, solve_time) = (full.iterations, full.solve_time);
+        let note = if valid {
+            let note = format!(
+                "whole first plan {:.2} kWs ({})",
+                full.energy.total_j / 1e3,
+                full.status.as_str()
+            );
+            if let Some(seg) = self.segment.as_mut() {
+                seg.holdable = (full.status == SqpStatus::Solved).then_some(seg.speed_limit_mps);
+                seg.last = Some((full, at));
+            }
+            note
+        } else {
+            format!("whole first plan not valid ({})", full.status.as_str())
+        };
+        let mut advice = self.plan_now(now_s, clock);
+        advice.iterations += iterations;
+        advice.solve_time += solve_time;
+        advice.detail = if advice.detail.is_empty() {
+            note
+        } else {
+            format!("{note}; {}", advice.detail)
+        };
+        advice
+    }
+
+    fn plan_now(&mut self, now_s: f64, clock: &dyn Stopwatch) -> Advice {
         let Some((state, _)) = self.last_state else {
             return self.status_only(now_s, AdviceStatus::NoTarget, "no vehicle state yet".into());
         };
@@ -1088,6 +1143,12 @@ impl Advisor {
             (Some(a), Some(b)) => Some(a.min(b)),
             (a, b) => a.or(b),
         };
+        // A new segment's first plan under `first_plan_budget`, when it is the tighter one.
+        let first_budget = self
+            .config
+            .first_plan_budget
+            .filter(|b| self.config.time_budget.is_none_or(|t| *b < t));
+        let mut cut_first = None;
         let plan = match &prev {
             Some((result, at)) => {
                 settings.max_iter = self.config.warm_max_iterations;
@@ -1104,7 +1165,12 @@ impl Advisor {
             }
             None => {
                 settings.max_iter = SqpSettings::default().max_iter;
-                self.planner.plan_with_clock(&problem, clock)
+                if let Some(b) = first_budget {
+                    settings.time_budget = Some(b);
+                }
+                let plan = self.planner.plan_with_clock(&problem, clock);
+                cut_first = first_budget.filter(|_| plan.result.status == SqpStatus::TimeBudget);
+                plan
             }
         };
         let result = plan.result;
@@ -1175,6 +1241,17 @@ impl Advisor {
                 ..result.clone()
             }
         });
+        if let Some(b) = cut_first {
+            if status == AdviceStatus::Converging {
+                detail = format!(
+                    "first plan within the {} ms first-plan budget; the whole plan follows",
+                    b.as_millis()
+                );
+            }
+            if let Some(seg) = self.segment.as_mut() {
+                seg.refine = Some((problem.clone(), now_s));
+            }
+        }
         self.publish(
             now_s,
             &problem,

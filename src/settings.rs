@@ -53,6 +53,7 @@ pub const KNOWN_PARAMETERS: &[&str] = &[
     "warm_max_iterations",
     "time_budget_ms",
     "warm_time_budget_ms",
+    "first_plan_budget_ms",
     "dead_band_mps",
     "hold_speed_tol_mps",
     "hold_distance_tol_m",
@@ -108,6 +109,12 @@ fn get_bool(a: &RosArgs, name: &str, default: bool) -> Result<bool, ParamsError>
 /// at 50 ms it publishes its best valid iterate, and the next re-plan continues.
 pub const DEFAULT_WARM_TIME_BUDGET_MS: f64 = 50.0;
 
+/// Default `first_plan_budget_ms`: a new segment's whole cold plan takes 0.13–5 s at
+/// N = 100–300 (README, *The optimizer*); cut at 50 ms, the first advice follows the stop
+/// at once (0.6–9 % above the whole plan's energy at 350 m, up to 24 % at 2100 m), and the
+/// whole plan replaces it at the next vehicle state.
+pub const DEFAULT_FIRST_PLAN_BUDGET_MS: f64 = 50.0;
+
 /// A time budget from a parameter in ms: none unless it is > 0 (NaN included).
 fn budget(ms: f64) -> Option<Duration> {
     (ms > 0.0).then(|| Duration::from_secs_f64(ms.min(1e9) / 1e3))
@@ -130,6 +137,7 @@ impl NodeSettings {
         let dt_s = get_f64(a, "dt_s", 0.5)?;
         let budget_ms = get_f64(a, "time_budget_ms", 0.0)?;
         let warm_budget_ms = get_f64(a, "warm_time_budget_ms", DEFAULT_WARM_TIME_BUDGET_MS)?;
+        let first_budget_ms = get_f64(a, "first_plan_budget_ms", DEFAULT_FIRST_PLAN_BUDGET_MS)?;
         let d = AdvisorConfig::default();
         let advisor = AdvisorConfig {
             dt_s,
@@ -140,6 +148,7 @@ impl NodeSettings {
             warm_max_iterations: get_f64(a, "warm_max_iterations", 20.0)?.clamp(1.0, 1e6) as usize,
             time_budget: budget(budget_ms),
             warm_time_budget: budget(warm_budget_ms),
+            first_plan_budget: budget(first_budget_ms),
             dead_band_mps: get_f64(a, "dead_band_mps", 0.3)?,
             hold_speed_tol_mps: get_f64(a, "hold_speed_tol_mps", d.hold_speed_tol_mps)?,
             hold_distance_tol_m: get_f64(a, "hold_distance_tol_m", d.hold_distance_tol_m)?,
@@ -225,5 +234,25 @@ mod tests {
         let a = RosArgs::parse(&["-p".into(), "qp_solver:=osqp".into()]).unwrap();
         let e = NodeSettings::from_args(&a).unwrap_err().to_string();
         assert!(e.contains("qp_solver") && e.contains("osqp"), "{e}");
+    }
+
+    #[test]
+    fn the_first_plan_budget_is_50_ms_unless_set_and_0_turns_it_off() {
+        let s = NodeSettings::from_args(&RosArgs::default()).unwrap();
+        assert_eq!(s.advisor.first_plan_budget, Some(Duration::from_millis(50)));
+        let a = RosArgs::parse(&["-p".into(), "first_plan_budget_ms:=0".into()]).unwrap();
+        assert_eq!(
+            NodeSettings::from_args(&a)
+                .unwrap()
+                .advisor
+                .first_plan_budget,
+            None
+        );
+        let a = RosArgs::parse(&["-p".into(), "first_plan_budget_ms:=120".into()]).unwrap();
+        let s = NodeSettings::from_args(&a).unwrap();
+        assert_eq!(
+            s.advisor.first_plan_budget,
+            Some(Duration::from_millis(120))
+        );
     }
 }

@@ -26,7 +26,7 @@ use common::problem;
 use speed_advisor::advisor::{AdviceStatus, Advisor, AdvisorConfig, StopTarget, VehicleState};
 use speed_advisor::map::Powertrain;
 use speed_advisor::planner::{Planner, FEASIBLE_TOL};
-use speed_advisor::sqp::{SqpSettings, SqpStatus, Stopwatch};
+use speed_advisor::sqp::{NoClock, SqpSettings, SqpStatus, Stopwatch};
 use speed_advisor::Vehicle;
 use std::cell::Cell;
 use std::time::Duration;
@@ -172,4 +172,89 @@ fn a_budget_that_does_not_run_out_loses_nothing() {
             free.result.energy.total_j
         );
     }
+}
+
+/// A new segment's first plan under `first_plan_budget` comes out at once, cut short and
+/// within every constraint; the next vehicle state, before the re-plan period, makes the
+/// whole cold plan of the same request and continues from it. Under [`NoClock`] (replay,
+/// simulation) the first plan is the whole plan and nothing else changes.
+#[test]
+fn a_cut_first_plan_is_followed_by_the_whole_plan_at_the_next_state() {
+    let vehicle = Vehicle::load("type1").unwrap();
+    let powertrain = Powertrain::load("type2", &vehicle.motor).unwrap();
+    let config = AdvisorConfig {
+        first_plan_budget: Some(Duration::from_millis(30)),
+        ..AdvisorConfig::default()
+    };
+    let t0 = 500.0;
+    let rest = VehicleState {
+        stamp_s: t0,
+        speed_mps: 0.0,
+        accel_mps2: 0.0,
+        odometer_m: 0.0,
+    };
+    let target = StopTarget {
+        stamp_s: t0,
+        stop_id: 7,
+        distance_m: 350.0,
+        avg_speed_mps: 7.0,
+        arrival_time_s: 0.0,
+        speed_limit_mps: 20.0,
+    };
+    // The reference: the same advisor on a stopwatch that never runs out.
+    let mut free = Advisor::new(vehicle.clone(), powertrain.clone(), config.clone()).unwrap();
+    free.on_vehicle_state(t0, &rest, &NoClock);
+    let whole = free.on_stop_target(t0, &target, &NoClock).unwrap();
+    assert_eq!(whole.status, AdviceStatus::Optimal, "{}", whole.detail);
+    assert!(
+        free.on_vehicle_state(t0, &rest, &NoClock).is_none(),
+        "under NoClock nothing is left to do before the re-plan period"
+    );
+
+    // 1 ms per reading: the 30 ms budget cuts the cold plan after a few SQP runs.
+    let clock = Ticks(Cell::new(Duration::ZERO), Duration::from_millis(1));
+    let mut advisor = Advisor::new(vehicle, powertrain, config).unwrap();
+    advisor.on_vehicle_state(t0, &rest, &clock);
+    let first = advisor.on_stop_target(t0, &target, &clock).unwrap();
+    assert_eq!(first.status, AdviceStatus::Converging, "{}", first.detail);
+    assert!(
+        first.detail.contains("first-plan budget"),
+        "{}",
+        first.detail
+    );
+    assert!(first.iterations < whole.iterations / 4);
+    assert!(first.predicted_energy_j > whole.predicted_energy_j);
+    assert_eq!(first.speeds_mps.len(), whole.speeds_mps.len());
+    // The same state again (an ADAS repeating its inputs), no time passed: the whole plan.
+    let second = advisor
+        .on_vehicle_state(t0, &rest, &clock)
+        .expect("the whole plan is due at the next state");
+    assert!(
+        second.detail.starts_with("whole first plan"),
+        "{}",
+        second.detail
+    );
+    assert!(second.status.has_plan(), "{:?}", second.status);
+    assert!(
+        second.iterations >= whole.iterations,
+        "{} < {}",
+        second.iterations,
+        whole.iterations
+    );
+    let gap = second.predicted_energy_j / whole.predicted_energy_j - 1.0;
+    assert!(
+        gap.abs() <= 1e-3,
+        "whole plan {gap:+e} from the unbudgeted one"
+    );
+    // From then on the re-plans are due by the period again.
+    assert!(advisor.on_vehicle_state(t0 + 0.1, &rest, &clock).is_none());
+    let third = advisor
+        .on_vehicle_state(t0 + 0.5, &rest, &clock)
+        .expect("a re-plan period has passed");
+    assert!(
+        third.status.has_plan(),
+        "{:?}: {}",
+        third.status,
+        third.detail
+    );
 }

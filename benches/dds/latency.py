@@ -39,6 +39,9 @@ def main():
         time.sleep(0.05)
     time.sleep(0.3)
     lat = []
+    # (distance, speed, latency of the first plan after the stop, its status, its energy,
+    # and for a cut first plan the latency and energy of the whole plan after the next state)
+    first = []
     t0 = 1000.0
     drives = [(350.0, 7.0), (210.0, 7.0), (700.0, 7.0), (2100.0, 10.0), (350.0, 5.0)]
     for i in range(a.drives):
@@ -47,8 +50,22 @@ def main():
         peer.tick(t)
         peer.send_state(t, 0.0, 0.0)
         time.sleep(0.05)
+        sent = time.monotonic()
         peer.send_stop(t, 100 + i, x, v)
         plan = peer.wait_profile(lambda p, i=i: p.stop_id == 100 + i and len(p.speeds_mps) > 0, 30.0)
+        if plan is None:
+            continue
+        got = [x, v, time.monotonic() - sent, plan.status, plan.predicted_energy_j, None]
+        if plan.status != "OPTIMAL":
+            # A first plan cut by first_plan_budget_ms: the whole plan comes at the next
+            # state; wait for it, so that the latencies below are the drive's re-plans.
+            sent = time.monotonic()
+            plan = peer.first_profile(lambda: peer.send_state(t, 0.0, 0.0),
+                                      lambda p, i=i: p.stop_id == 100 + i and p.status == "OPTIMAL" and len(p.speeds_mps) > 0,
+                                      timeout=60.0, every=1.0)
+            if plan is not None:
+                got[5] = (time.monotonic() - sent, plan.predicted_energy_j)
+        first.append(got)
         steps_per_plan = round(a.dt / 0.1)
         k = 0
         while plan is not None and t < t0 + x / v + 10:
@@ -79,6 +96,11 @@ def main():
     q = lambda f: lat[min(len(lat) - 1, int(round(f * (len(lat) - 1))))] * 1e3  # noqa: E731
     print(f"{len(lat)} re-plans over {a.drives} drives (map {a.map}, dt {a.dt} s): "
           f"p50 {q(0.5):.2f} ms, p99 {q(0.99):.2f} ms, max {lat[-1] * 1e3:.2f} ms, mean {statistics.mean(lat) * 1e3:.2f} ms")
+    def whole(w):
+        return "" if w is None else f", whole plan {1e3 * w[0]:.0f} ms after the next state, {w[1] / 1e3:.2f} kWs"
+    print("first plan after each stop target:\n" + "\n".join(
+        f"  {x:.0f} m at {v:.0f} m/s: {1e3 * s:.0f} ms ({st}), {e / 1e3:.2f} kWs{whole(w)}"
+        for x, v, s, st, e, w in first))
 
 
 if __name__ == "__main__":

@@ -125,8 +125,11 @@ def test_clock_jumps_back_like_a_looping_bag(sim_node):
     over, the same first plan) and the drive arrives on time."""
     peer, proc, _ = sim_node
     t0 = 30_000.0
+    # The whole first plan (a first plan cut by first_plan_budget_ms is followed by it
+    # at the next state, here the segment's inputs sent again).
     first = peer.first_profile(lambda: start_segment(peer, t0, 400, 150.0, 6.0),
-                               lambda p: p.stop_id == 400 and len(p.speeds_mps) > 0)
+                               lambda p: p.stop_id == 400 and p.status == "OPTIMAL" and len(p.speeds_mps) > 0,
+                               every=0.5)
     assert first is not None
     # Ten seconds of the drive (the vehicle creeps along), then the loop.
     t, odo = t0, 0.0
@@ -169,9 +172,11 @@ def test_burst_of_1khz_vehicle_state(sim_node):
     so every plan stays OPTIMAL or CONVERGING."""
     peer, proc, _ = sim_node
     t0 = 40_000.0
+    # The whole first plan, before the burst (a first plan cut by first_plan_budget_ms is
+    # followed by it at the next state, here the segment's inputs sent again).
     assert peer.first_profile(lambda: start_segment(peer, t0, 500, 2000.0, 10.0),
-                              lambda p: p.stop_id == 500 and len(p.speeds_mps) > 0,
-                              timeout=20.0, every=5.0) is not None
+                              lambda p: p.stop_id == 500 and p.status == "OPTIMAL" and len(p.speeds_mps) > 0,
+                              timeout=40.0, every=5.0) is not None
     rss0 = rss_kb(proc.pid)
     sent = {}  # stamp (rounded) -> (wall time sent, odometer)
     arrivals = []  # (profile, wall time taken)

@@ -185,9 +185,13 @@ def start_segment(peer: Peer, t: float, stop_id: int, distance: float, avg: floa
 
 
 def drive(peer: Peer, t0: float, stop_id: int, distance: float, avg: float):
+    """Drives one segment; `first` is its first whole plan. (Under the node's
+    `first_plan_budget_ms` the first plan of a new stop is cut short, and the next vehicle
+    state, here the segment's inputs sent again, brings the whole plan.)"""
     sim = Sim(peer, t0)
     first = peer.first_profile(lambda: start_segment(peer, sim.t, stop_id, distance, avg),
-                               lambda p: p.stop_id == stop_id and len(p.speeds_mps) > 0)
+                               lambda p: p.stop_id == stop_id and p.status == "OPTIMAL" and len(p.speeds_mps) > 0,
+                               every=0.5)
     assert first is not None, "no first plan"
     sim.plan = first
     statuses = []
@@ -211,6 +215,15 @@ def test_drive_arrives_on_time_and_matches_solve(node):
     want = solve_energy_kws(200.0, 7.0) * 1e3
     assert abs(first.predicted_energy_j - want) <= 0.01 * want, (first.predicted_energy_j, want)
     assert first.status == "OPTIMAL" and first.typical_energy_j > first.predicted_energy_j
+    # The segment's very first plan: the whole plan if it fits the first-plan budget (50 ms
+    # by default), else a plan cut short at once and the whole plan at the next state.
+    mine = [p for p in peer.profiles if p.stop_id == 1 and len(p.speeds_mps) > 0]
+    if mine[0].status == "CONVERGING":
+        assert "first-plan budget" in mine[0].detail, mine[0].detail
+        assert first.detail.startswith("whole first plan"), first.detail
+        assert mine[0].predicted_energy_j >= first.predicted_energy_j * 0.999
+    else:
+        assert mine[0] is first, (mine[0].status, mine[0].detail)
     # One plan per re-plan period (0.5 s) over the drive.
     expected = (sim.t - 1000.0) / 0.5
     plans = [p for p in peer.profiles if p.stop_id == 1 and len(p.speeds_mps) > 0]
