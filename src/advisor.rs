@@ -477,12 +477,7 @@ fn polish_repaired(
     };
     let other = planner.replan(problem, &cold, 0.0, clock);
     planner.settings_mut().time_budget = budget;
-    let valid = |r: &SqpResult| {
-        r.status != SqpStatus::QpFailed
-            && problem
-                .constraint_violation(&r.profile)
-                .is_feasible(VALID_TOL)
-    };
+    let valid = |r: &SqpResult| valid_result(problem, r);
     let (iterations, time) = (
         plan.result.iterations + other.result.iterations,
         plan.result.solve_time + other.result.solve_time,
@@ -515,6 +510,18 @@ enum Outcome {
         energy_j: f64,
         solve_time: Duration,
     },
+}
+
+/// A profile the advisor may publish for `problem`: finite, and within every constraint to
+/// [`VALID_TOL`].
+fn valid_profile(problem: &Problem, p: &SpeedProfile) -> bool {
+    p.speeds_mps.iter().all(|v| v.is_finite())
+        && problem.constraint_violation(p).is_feasible(VALID_TOL)
+}
+
+/// An SQP result the advisor may publish for `problem`: no failed QP, a valid profile.
+fn valid_result(problem: &Problem, r: &SqpResult) -> bool {
+    r.status != SqpStatus::QpFailed && valid_profile(problem, &r.profile)
 }
 
 fn finite_or_zero(x: f64) -> f64 {
@@ -953,11 +960,7 @@ impl Advisor {
         settings.time_budget = self.config.time_budget;
         settings.max_iter = SqpSettings::default().max_iter;
         let full = self.planner.plan_with_clock(&first, clock).result;
-        let valid = full.status != SqpStatus::QpFailed
-            && full.profile.speeds_mps.iter().all(|v| v.is_finite())
-            && first
-                .constraint_violation(&full.profile)
-                .is_feasible(VALID_TOL);
+        let valid = valid_result(&first, &full);
         let (iterations, solve_time) = (full.iterations, full.solve_time);
         let note = if valid {
             let note = format!(
@@ -1174,11 +1177,8 @@ impl Advisor {
             }
         };
         let result = plan.result;
-        let valid = |p: &SpeedProfile| {
-            p.speeds_mps.iter().all(|v| v.is_finite())
-                && problem.constraint_violation(p).is_feasible(VALID_TOL)
-        };
-        let mut chosen = if valid(&result.profile) && result.status != SqpStatus::QpFailed {
+        let valid = |p: &SpeedProfile| valid_profile(&problem, p);
+        let mut chosen = if valid_result(&problem, &result) {
             if status == AdviceStatus::Optimal && result.status != SqpStatus::Solved {
                 status = AdviceStatus::Converging;
                 detail = format!("SQP stopped: {}", result.status.as_str());
