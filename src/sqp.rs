@@ -76,6 +76,24 @@
 //! energy; stopping at iteration 40, or within 10 % at iteration 100, lost plans by 0.12 %
 //! and more (their winners were still that far above).
 //!
+//! A level alone cannot stop the hopeless runs early, because a winner can still be far
+//! above at iteration 40 while it falls fast (vehicle 1 / map type 5 / 210 m, N = 300: the
+//! winning polish of the coarse DP path is at 218 kWs after 40 iterations and ends at
+//! 89.49). So the run also stops as `Outclassed` at a checkpoint
+//! ([`OUTCLASSED_CHECKPOINTS`]: every 10 iterations to 40, every 20 to 120, and 150; the
+//! first projection at 30) where its merit, projected to the iteration limit at
+//! [`OUTCLASSED_PROJECTION`] (2) times the faster of its mean falls per
+//! iteration over the last [`OUTCLASSED_FALL_WINDOW`] (2) intervals between checkpoints,
+//! still ends more than [`OUTCLASSED_PROJECTED_MARGIN`] (1 %) above the best known optimum
+//! `φ*`: `φ_k − 2·r·(max_iter − k) > φ* + 0.01·|φ*|`. The window is for plateaus: from the
+//! fall of the last interval alone, the winning polish of vehicle 2 / map type 5 /
+//! 2100 m at 10 m/s (Δt = 0.5 s) was given up at iteration 30 (701.3, 699.7, 699.4 kWs at
+//! iterations 10, 20, 30; then 686.5 at 40 and 675.0 at 53), and that plan rose 0.06 %.
+//! With the window, on the peer sweep's 120 cold starts the projection saved another
+//! 5.2 % (Clarabel) and 4.7 % (reduced QP solver) of the SQP iterations, and 5.5 % on the
+//! study's 54 cells, and moved no plan's energy; the polishes it gives up are the
+//! full-grid ones, and on map type 1 at N = 300 the cold start took 0.51–0.63 of its time.
+//!
 //! # Requirements on the problem
 //! The start point must satisfy the linear constraints; [`project`] makes any guess do so.
 //!
@@ -261,8 +279,9 @@ pub enum SqpStatus {
     /// ([`Sqp::known_optima`]) at no lower merit: the run would end there, so it stops
     /// and returns that iterate.
     SameBasin,
-    /// After [`OUTCLASSED_AT_ITERATION`] iterations the merit was still more than
-    /// [`OUTCLASSED_MARGIN`] above the best optimum already found
+    /// The merit, projected to the iteration limit from its recent fall at one of the
+    /// [`OUTCLASSED_CHECKPOINTS`], or as it was after [`OUTCLASSED_AT_ITERATION`]
+    /// iterations, was more than the margin above the best optimum already found
     /// ([`Sqp::known_optima`]): the run is given up and returns its iterate.
     Outclassed,
 }
@@ -745,6 +764,25 @@ pub const OUTCLASSED_AT_ITERATION: usize = 120;
 /// How far above the best known optimum's merit (relative) a run's merit may still be at
 /// [`OUTCLASSED_AT_ITERATION`] without being given up.
 pub const OUTCLASSED_MARGIN: f64 = 0.05;
+
+/// The iterations at which a run given known optima ([`Sqp::known_optima`]) projects its
+/// merit to the iteration limit ([`SqpStatus::Outclassed`]): from each checkpoint on, at
+/// [`OUTCLASSED_PROJECTION`] times the faster of its mean falls per iteration over the
+/// last [`OUTCLASSED_FALL_WINDOW`] intervals between checkpoints.
+pub const OUTCLASSED_CHECKPOINTS: [usize; 9] = [10, 20, 30, 40, 60, 80, 100, 120, 150];
+
+/// How many of the last intervals between [`OUTCLASSED_CHECKPOINTS`] the projection takes
+/// the fastest fall of: a run that pauses on a plateau for one interval and then drops is
+/// not given up at the plateau.
+pub const OUTCLASSED_FALL_WINDOW: usize = 2;
+
+/// How much faster than its recent fall ([`OUTCLASSED_FALL_WINDOW`]) a run's merit is
+/// assumed to go on falling, in the projection of [`OUTCLASSED_CHECKPOINTS`].
+pub const OUTCLASSED_PROJECTION: f64 = 2.0;
+
+/// How far above the best known optimum's merit (relative) a run's projected merit at
+/// the iteration limit may be without the run being given up ([`OUTCLASSED_CHECKPOINTS`]).
+pub const OUTCLASSED_PROJECTED_MARGIN: f64 = 0.01;
 
 impl std::fmt::Debug for Sqp {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -1374,12 +1412,30 @@ impl Sqp {
             .iter()
             .map(|k| k.merit_kj)
             .fold(f64::INFINITY, f64::min);
+        // For the projected outclassed stop: the merit at the checkpoint before, and the
+        // mean fall per iteration between each two checkpoints so far.
+        let mut checkpoint_before: Option<(usize, f64)> = None;
+        let mut falls: Vec<f64> = Vec::new();
         while iterations < self.settings.max_iter {
-            if iterations == OUTCLASSED_AT_ITERATION
-                && phi - best_known > OUTCLASSED_MARGIN * best_known.abs()
-            {
-                status = SqpStatus::Outclassed;
-                break;
+            if best_known.is_finite() && OUTCLASSED_CHECKPOINTS.contains(&iterations) {
+                let gap = phi - best_known;
+                if let Some((at, merit)) = checkpoint_before {
+                    falls.push(((merit - phi) / (iterations - at) as f64).max(0.0));
+                }
+                let projected = falls.len() >= OUTCLASSED_FALL_WINDOW && {
+                    let recent = &falls[falls.len() - OUTCLASSED_FALL_WINDOW..];
+                    let rate = recent.iter().fold(0.0f64, |a, &b| a.max(b));
+                    let left = self.settings.max_iter.saturating_sub(iterations) as f64;
+                    gap - OUTCLASSED_PROJECTION * rate * left
+                        > OUTCLASSED_PROJECTED_MARGIN * best_known.abs()
+                };
+                let late = iterations == OUTCLASSED_AT_ITERATION
+                    && gap > OUTCLASSED_MARGIN * best_known.abs();
+                if projected || late {
+                    status = SqpStatus::Outclassed;
+                    break;
+                }
+                checkpoint_before = Some((iterations, phi));
             }
             if let Some(budget) = self.settings.time_budget {
                 if clock.elapsed().saturating_sub(t_start) >= budget {

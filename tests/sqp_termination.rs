@@ -8,7 +8,8 @@ use speed_advisor::dp;
 use speed_advisor::planner::{Planner, PULSE_COUNTS};
 use speed_advisor::sqp::{
     self, KnownOptimum, NoClock, Sqp, SqpSettings, SqpStatus, StartPoint, OUTCLASSED_AT_ITERATION,
-    OUTCLASSED_MARGIN, SAME_BASIN_MPS,
+    OUTCLASSED_CHECKPOINTS, OUTCLASSED_FALL_WINDOW, OUTCLASSED_MARGIN, OUTCLASSED_PROJECTED_MARGIN,
+    OUTCLASSED_PROJECTION, SAME_BASIN_MPS,
 };
 
 /// Vehicle 1 / map type 5 / 2100 m at 7 m/s, N = 300, polished from the 12-pulse
@@ -111,14 +112,49 @@ fn a_polish_that_reaches_a_known_optimum_stops_there() {
     assert_eq!(again.energy.total_j, found.energy.total_j);
 }
 
-/// A run given known optima whose merit after [`OUTCLASSED_AT_ITERATION`] iterations is
-/// still more than [`OUTCLASSED_MARGIN`] above the best of them stops there as
-/// [`SqpStatus::Outclassed`], with the same iterations as the run without them up to the
-/// stop; one within the margin runs on as it would have. The start: the relaxed DP's path
-/// on vehicle 1 / map type 1 / 350 m at N = 300, which crawls to the iteration limit at
-/// about 111 kWs (the cold plan: 65.5 kWs).
+/// Where the outclassed stop ([`SqpStatus::Outclassed`]) ends a run whose merit at the
+/// start of iteration `k + 1` is `merits[k]`, given a best known optimum of merit
+/// `best`: the rule of [`OUTCLASSED_CHECKPOINTS`] and [`OUTCLASSED_AT_ITERATION`], written
+/// out from their documentation.
+fn outclassed_at(merits: &[f64], max_iter: usize, best: f64) -> Option<usize> {
+    let mut before: Option<(usize, f64)> = None;
+    let mut falls = Vec::new();
+    for &at in OUTCLASSED_CHECKPOINTS
+        .iter()
+        .take_while(|&&at| at < merits.len())
+    {
+        let phi = merits[at];
+        let gap = phi - best;
+        if let Some((prev_at, prev)) = before {
+            falls.push(((prev - phi) / (at - prev_at) as f64).max(0.0));
+        }
+        if falls.len() >= OUTCLASSED_FALL_WINDOW {
+            let rate = falls[falls.len() - OUTCLASSED_FALL_WINDOW..]
+                .iter()
+                .copied()
+                .fold(0.0, f64::max);
+            let projected = phi - OUTCLASSED_PROJECTION * rate * (max_iter - at) as f64;
+            if projected - best > OUTCLASSED_PROJECTED_MARGIN * best.abs() {
+                return Some(at);
+            }
+        }
+        if at == OUTCLASSED_AT_ITERATION && gap > OUTCLASSED_MARGIN * best.abs() {
+            return Some(at);
+        }
+        before = Some((at, phi));
+    }
+    None
+}
+
+/// A run given known optima stops as [`SqpStatus::Outclassed`] where its merit, projected
+/// to the iteration limit from its recent fall between checkpoints, stays above the best of
+/// them by more than the margin, or where it is still more than [`OUTCLASSED_MARGIN`]
+/// above after [`OUTCLASSED_AT_ITERATION`] iterations; up to the stop it makes the same
+/// iterations as the run without them, and a run that never meets the rule runs on as it
+/// would have. The start: the relaxed DP's path on vehicle 1 / map type 1 / 350 m at N =
+/// 300, which crawls to the iteration limit at about 111 kWs (the cold plan: 65.5 kWs).
 #[test]
-fn a_polish_far_above_a_known_optimum_late_in_its_run_is_given_up() {
+fn a_polish_that_cannot_reach_a_known_optimum_is_given_up() {
     let p = problem("type1", "type1", 350.0, 7.0, 300);
     let relaxed = dp::solve_relaxed(&p, dp::RELAXED_SPEED_STEP_MPS).expect("a relaxed DP path");
     let start = StartPoint {
@@ -133,8 +169,8 @@ fn a_polish_far_above_a_known_optimum_late_in_its_run_is_given_up() {
         free.iterations,
         free.status
     );
-    // The merit after OUTCLASSED_AT_ITERATION iterations (the next iteration's start).
-    let merit = free.record[OUTCLASSED_AT_ITERATION].merit_kj;
+    let merits: Vec<f64> = free.record.iter().map(|r| r.merit_kj).collect();
+    let last = *merits.last().expect("iterations");
     // Far from this run's iterates, so the same-basin stop cannot enter.
     let elsewhere = sqp::project(&p, &p.pulse_and_glide(1, 1.0).expect("a 1-pulse seed"))
         .expect("projected")
@@ -143,22 +179,37 @@ fn a_polish_far_above_a_known_optimum_late_in_its_run_is_given_up() {
         speeds_mps: elsewhere.clone(),
         merit_kj,
     };
-
-    let mut outclassed = Sqp::new(settings.clone());
-    outclassed.known_optima = vec![known(merit / (1.0 + 1.2 * OUTCLASSED_MARGIN))];
-    let stopped = outclassed.solve(&p, &start, &NoClock);
-    assert_eq!(stopped.status, SqpStatus::Outclassed);
-    assert_eq!(stopped.iterations, OUTCLASSED_AT_ITERATION);
-    for (a, b) in stopped.record.iter().zip(&free.record) {
-        assert_eq!(a.merit_kj, b.merit_kj);
+    // Far below (the cold plan's optimum, 40 % below), just out of reach, near, and at
+    // the run's own end.
+    let mut stops = Vec::new();
+    for best in [0.6 * last, 0.97 * last, 0.995 * last, last] {
+        let expected = outclassed_at(&merits, settings.max_iter, best);
+        let mut sqp = Sqp::new(settings.clone());
+        sqp.known_optima = vec![known(best)];
+        let run = sqp.solve(&p, &start, &NoClock);
+        match expected {
+            Some(at) => {
+                assert_eq!(run.status, SqpStatus::Outclassed, "best {best} kJ");
+                assert_eq!(run.iterations, at, "best {best} kJ");
+                for (a, b) in run.record.iter().zip(&free.record) {
+                    assert_eq!(a.merit_kj, b.merit_kj);
+                }
+                assert!(run.energy.total_j >= free.energy.total_j);
+                assert!(p.constraint_violation(&run.profile).is_feasible(1e-6));
+            }
+            None => {
+                assert_eq!(run.status, free.status, "best {best} kJ");
+                assert_eq!(run.iterations, free.iterations);
+                assert_eq!(run.energy.total_j, free.energy.total_j);
+            }
+        }
+        stops.push(expected);
     }
-    assert!(stopped.energy.total_j >= free.energy.total_j);
-    assert!(p.constraint_violation(&stopped.profile).is_feasible(1e-6));
-
-    let mut within = Sqp::new(settings);
-    within.known_optima = vec![known(merit / (1.0 + 0.8 * OUTCLASSED_MARGIN))];
-    let again = within.solve(&p, &start, &NoClock);
-    assert_eq!(again.status, free.status);
-    assert_eq!(again.iterations, free.iterations);
-    assert_eq!(again.energy.total_j, free.energy.total_j);
+    // The projection gives up the run far below well before the late check, and the run
+    // is not given up against its own end.
+    assert!(
+        stops[0].is_some_and(|at| at < OUTCLASSED_AT_ITERATION),
+        "{stops:?}"
+    );
+    assert_eq!(stops[3], None, "{stops:?}");
 }
