@@ -723,6 +723,9 @@ impl BinnedGrid {
         let mut live = Vec::with_capacity(w_b);
         for k in 1..n {
             next_l.fill(BIG);
+            // Whether any label of stage k + 1 is written: with none, no path is within
+            // the bound, and the round ends here.
+            let mut written = false;
             let back_next = &mut back[(k + 1) * states..(k + 2) * states];
             for i in 0..=lattice.cap[k] {
                 let row = i * w_b..(i + 1) * w_b;
@@ -740,22 +743,46 @@ impl BinnedGrid {
                 if live.is_empty() {
                     continue;
                 }
+                // A label the next stage's bound test drops (`L > bound − V_{k+1}(v_j)`,
+                // the test above one stage on) is not written: the least label of a bin
+                // is the same whenever it passes that test, and one that fails it is
+                // never read. Every label of the live row is at least `live_min`, and
+                // float addition keeps order, so a transition with `live_min + cost`
+                // over the bound writes none. The last stage's labels are all kept (the
+                // end is picked from them).
+                let live_min = live.iter().map(|&b| row_l[b]).fold(BIG, f64::min);
+                let last = k + 1 == n;
                 for (j, c, d) in lattice.row(k, i) {
                     let base = j * w_b;
                     let cost = c - lambda * d;
+                    let l_next = if last {
+                        f64::INFINITY
+                    } else {
+                        bound - pass.value(lattice, k + 1, j)
+                    };
+                    if live_min + cost > l_next {
+                        continue;
+                    }
                     for &b in &live {
                         let x2 = row_x[b] + d;
                         if x2 >= x_total + db {
                             break;
                         }
-                        let t = base + ((x2 * inv_db) as usize).min(n_b);
                         let l2 = row_l[b] + cost;
+                        if l2 > l_next {
+                            continue;
+                        }
+                        let t = base + ((x2 * inv_db) as usize).min(n_b);
                         if l2 < next_l[t] {
                             (next_l[t], next_x[t]) = (l2, x2);
                             back_next[t] = (i * w_b + b) as u32;
+                            written = true;
                         }
                     }
                 }
+            }
+            if !written {
+                return None;
             }
             std::mem::swap(&mut cur_l, &mut next_l);
             std::mem::swap(&mut cur_x, &mut next_x);
