@@ -726,6 +726,8 @@ impl BinnedGrid {
             // Whether any label of stage k + 1 is written: with none, no path is within
             // the bound, and the round ends here.
             let mut written = false;
+            // The last stage's labels are all kept (the end is picked from them).
+            let last = k + 1 == n;
             let back_next = &mut back[(k + 1) * states..(k + 2) * states];
             for i in 0..=lattice.cap[k] {
                 let row = i * w_b..(i + 1) * w_b;
@@ -748,10 +750,8 @@ impl BinnedGrid {
                 // is the same whenever it passes that test, and one that fails it is
                 // never read. Every label of the live row is at least `live_min`, and
                 // float addition keeps order, so a transition with `live_min + cost`
-                // over the bound writes none. The last stage's labels are all kept (the
-                // end is picked from them).
+                // over the bound writes none.
                 let live_min = live.iter().map(|&b| row_l[b]).fold(BIG, f64::min);
-                let last = k + 1 == n;
                 for (j, c, d) in lattice.row(k, i) {
                     let base = j * w_b;
                     let cost = c - lambda * d;
