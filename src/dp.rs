@@ -721,6 +721,7 @@ impl BinnedGrid {
             }
         }
         let mut live = Vec::with_capacity(w_b);
+        let (mut live_l, mut live_x) = (Vec::with_capacity(w_b), Vec::with_capacity(w_b));
         for k in 1..n {
             next_l.fill(BIG);
             // Whether any label of stage k + 1 is written: with none, no path is within
@@ -745,15 +746,21 @@ impl BinnedGrid {
                 if live.is_empty() {
                     continue;
                 }
+                // The live labels side by side, so that the loop below reads them in
+                // order.
+                live_l.clear();
+                live_x.clear();
+                live_l.extend(live.iter().map(|&b| row_l[b]));
+                live_x.extend(live.iter().map(|&b| row_x[b]));
                 // A label the next stage's bound test drops (`L > bound − V_{k+1}(v_j)`,
                 // the test above one stage on) is not written: the least label of a bin
                 // is the same whenever it passes that test, and one that fails it is
                 // never read. Every label of the live row is at least `live_min`, and
                 // float addition keeps order, so a transition with `live_min + cost`
                 // over the bound writes none.
-                let live_min = live.iter().map(|&b| row_l[b]).fold(BIG, f64::min);
+                let live_min = live_l.iter().copied().fold(BIG, f64::min);
+                let x_end = x_total + db;
                 for (j, c, d) in lattice.row(k, i) {
-                    let base = j * w_b;
                     let cost = c - lambda * d;
                     let l_next = if last {
                         f64::INFINITY
@@ -763,19 +770,25 @@ impl BinnedGrid {
                     if live_min + cost > l_next {
                         continue;
                     }
-                    for &b in &live {
-                        let x2 = row_x[b] + d;
-                        if x2 >= x_total + db {
+                    let row = j * w_b..(j + 1) * w_b;
+                    let (to_l, to_x) = (&mut next_l[row.clone()], &mut next_x[row.clone()]);
+                    let to_back = &mut back_next[row];
+                    for ((&l, &x), &b) in live_l.iter().zip(&live_x).zip(&live) {
+                        let x2 = x + d;
+                        if x2 >= x_end {
                             break;
                         }
-                        let l2 = row_l[b] + cost;
+                        let l2 = l + cost;
                         if l2 > l_next {
                             continue;
                         }
-                        let t = base + ((x2 * inv_db) as usize).min(n_b);
-                        if l2 < next_l[t] {
-                            (next_l[t], next_x[t]) = (l2, x2);
-                            back_next[t] = (i * w_b + b) as u32;
+                        // Clamped in i64, the bin is the same as `as usize` then
+                        // `min(n_b)` would give for any value (x2 ≥ 0 here anyway), and
+                        // the signed conversion is the cheaper one.
+                        let bin = ((x2 * inv_db) as i64).clamp(0, n_b as i64) as usize;
+                        if l2 < to_l[bin] {
+                            (to_l[bin], to_x[bin]) = (l2, x2);
+                            to_back[bin] = (i * w_b + b) as u32;
                             written = true;
                         }
                     }
