@@ -709,8 +709,10 @@ impl BinnedGrid {
         let mut next_l = vec![BIG; states];
         let mut next_x = vec![0.0; states];
         let mut back = vec![u32::MAX; (n + 1) * states];
+        // A path must end short of this distance (the last bin's upper edge).
+        let x_end = x_total + db;
         for &(j, c, d) in &lattice.first {
-            if j > lattice.cap[1] || d >= x_total + db {
+            if j > lattice.cap[1] || d >= x_end {
                 continue;
             }
             let s = j * w_b + ((d * inv_db) as usize).min(n_b);
@@ -737,21 +739,23 @@ impl BinnedGrid {
                 // short of X + Δb (braking at d_max covers at least v²/2d_max), and
                 // whose Lagrangian with the relaxed cost to go is within the bound.
                 let v = lattice.speeds[i];
-                let x_hi = x_total + db - 0.5 * v * v / self.d_max;
+                let x_hi = x_end - 0.5 * v * v / self.d_max;
                 let l_hi = bound - pass.value(lattice, k, i);
+                // The live bins, and their labels side by side so that the loop below
+                // reads them in order.
                 live.clear();
-                live.extend((0..w_b).filter(|&b| {
-                    row_l[b] <= l_hi && row_x[b] >= self.x_floor[k] && row_x[b] <= x_hi
-                }));
+                live_l.clear();
+                live_x.clear();
+                for (b, (&l, &x)) in row_l.iter().zip(row_x).enumerate() {
+                    if l <= l_hi && x >= self.x_floor[k] && x <= x_hi {
+                        live.push(b);
+                        live_l.push(l);
+                        live_x.push(x);
+                    }
+                }
                 if live.is_empty() {
                     continue;
                 }
-                // The live labels side by side, so that the loop below reads them in
-                // order.
-                live_l.clear();
-                live_x.clear();
-                live_l.extend(live.iter().map(|&b| row_l[b]));
-                live_x.extend(live.iter().map(|&b| row_x[b]));
                 // A label the next stage's bound test drops (`L > bound − V_{k+1}(v_j)`,
                 // the test above one stage on) is not written: the least label of a bin
                 // is the same whenever it passes that test, and one that fails it is
@@ -759,7 +763,6 @@ impl BinnedGrid {
                 // float addition keeps order, so a transition with `live_min + cost`
                 // over the bound writes none.
                 let live_min = live_l.iter().copied().fold(BIG, f64::min);
-                let x_end = x_total + db;
                 for (j, c, d) in lattice.row(k, i) {
                     let cost = c - lambda * d;
                     let l_next = if last {
