@@ -168,8 +168,37 @@ fn transitions(
         .collect()
 }
 
+/// The value table of [`solve_with`], kept between solves so that a planner that runs
+/// several DPs per plan writes into memory it already has: a fresh table of 30–80 MB
+/// (2100 m on the seed grids) is mapped page by page on first touch, and the replay of
+/// the FTP-75 bag spent 9 % of its time in those page faults (426 000 of them, all in
+/// this table). The table grows to the largest DP solved and stays that size.
+#[derive(Default, Clone)]
+pub struct DpWorkspace {
+    /// `values[k · stride + i · n_x + jx]`: cost to go from stage `k`, speed node `i`,
+    /// distance node `jx`.
+    values: Vec<f64>,
+}
+
+impl std::fmt::Debug for DpWorkspace {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("DpWorkspace")
+            .field("capacity", &self.values.capacity())
+            .finish()
+    }
+}
+
 /// Solves the DP. Returns `None` if no grid path reaches the stop (grid too coarse).
 pub fn solve(problem: &Problem, settings: &DpSettings) -> Option<DpSolution> {
+    solve_with(problem, settings, &mut DpWorkspace::default())
+}
+
+/// [`solve`] in a given workspace (the same result).
+pub fn solve_with(
+    problem: &Problem,
+    settings: &DpSettings,
+    workspace: &mut DpWorkspace,
+) -> Option<DpSolution> {
     let k_stages = settings.stages.max(2);
     let dt = problem.duration_s() / k_stages as f64;
     let x_total = problem.distance_m();
@@ -207,9 +236,12 @@ pub fn solve(problem: &Problem, settings: &DpSettings) -> Option<DpSolution> {
         vf[j] * (1.0 - f) + vf[j + 1] * f
     };
 
-    // values[k][i * n_x + jx]
-    let mut values: Vec<Vec<f64>> = vec![vec![BIG; (n_v + 1) * n_x]; k_stages + 1];
-    for (jx, slot) in values[k_stages][..n_x].iter_mut().enumerate() {
+    // values[k * stride + i * n_x + jx]
+    let stride = (n_v + 1) * n_x;
+    let values = &mut workspace.values;
+    values.clear();
+    values.resize(stride * (k_stages + 1), BIG);
+    for (jx, slot) in values[k_stages * stride..][..n_x].iter_mut().enumerate() {
         *slot = w_short * (x_total - jx as f64 * dx);
     }
     // Distance window of each stage: no more than the fastest profile has covered, and
@@ -228,9 +260,9 @@ pub fn solve(problem: &Problem, settings: &DpSettings) -> Option<DpSolution> {
         .collect();
     for k in (1..k_stages).rev() {
         let (wlo, whi) = window[k];
-        let (head, tail) = values.split_at_mut(k + 1);
-        let next = &tail[0];
-        let cur = &mut head[k];
+        let (head, tail) = values.split_at_mut((k + 1) * stride);
+        let next = &tail[..stride];
+        let cur = &mut head[k * stride..];
         for i in 0..=cap[k].min(n_v) {
             for &(j, cost, dist) in &table[i] {
                 if j > cap[k + 1] {
@@ -276,7 +308,7 @@ pub fn solve(problem: &Problem, settings: &DpSettings) -> Option<DpSolution> {
             if j > cap[k + 1] {
                 continue;
             }
-            let vf = &values[k + 1][j * n_x..(j + 1) * n_x];
+            let vf = &values[(k + 1) * stride + j * n_x..][..n_x];
             let val = cost + interp(vf, x + dist);
             if val < BIG / 2.0 && best.is_none_or(|b| val < b.1) {
                 best = Some((j, val, dist));

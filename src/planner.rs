@@ -189,6 +189,8 @@ pub struct Plan {
 #[derive(Debug)]
 pub struct Planner {
     sqp: Sqp,
+    /// The value table of the seed DPs, reused from plan to plan.
+    dp: dp::DpWorkspace,
 }
 
 impl Default for Planner {
@@ -289,6 +291,7 @@ impl Planner {
     pub fn new(settings: SqpSettings) -> Self {
         Self {
             sqp: Sqp::new(settings),
+            dp: dp::DpWorkspace::default(),
         }
     }
 
@@ -516,7 +519,13 @@ impl Planner {
         let dp_seeds = SEED_GRIDS
             .iter()
             .filter(|_| !deadline.skips(clock, cut))
-            .filter_map(|&g| dp::solve(stage_problem, &seed_settings(stage_problem, g)))
+            .filter_map(|&g| {
+                dp::solve_with(
+                    stage_problem,
+                    &seed_settings(stage_problem, g),
+                    &mut self.dp,
+                )
+            })
             .map(|sol| sol.profile)
             .collect::<Vec<_>>();
         let pulse_seeds = |accels: &[f64]| {
@@ -590,7 +599,7 @@ impl Planner {
         // path keeps both passes.
         let mut dp_in_time = |settings: &DpSettings| {
             (!deadline.skips(clock, cut))
-                .then(|| dp::solve(problem, settings))
+                .then(|| dp::solve_with(problem, settings, &mut self.dp))
                 .flatten()
         };
         let coarse_dp = DpSettings::coarse(problem);
