@@ -55,9 +55,24 @@ pub const SOFT_PULSE_ACCELS: [f64; 2] = [0.65, 0.4];
 /// The first candidate of a cold start under a budget (`None` without one): the better
 /// of the accelerate–cruise–brake profile and the pulse-and-glide profiles on the
 /// problem's grid, unpolished, each within every constraint. The pulse-and-glide peak
-/// speeds are bisected only until they cover the distance to [`RAW_SEED_DISTANCE_TOL`],
-/// then moved onto it exactly ([`Problem::shifted_onto_distance`]); they are tried while
-/// time is left (`cut` set when it runs out first), and at least until one profile is in.
+/// speeds are searched (regula falsi) only until they cover the distance to
+/// [`RAW_SEED_DISTANCE_TOL`], then moved onto it exactly
+/// ([`Problem::shifted_onto_distance`]); they are tried for a [`RAW_SHARE_DIVISOR`]th of
+/// the time left (`cut` set when it runs out first), and at least until one profile is
+/// in.
+///
+/// Both bounds are for the polishes after it. Bisected to the same tolerance and tried
+/// until the deadline, the 30 seeds took 20–28 ms of a 30 ms budget at N = 300 (vehicle
+/// 1 / map loss-leaf / 350 m at 7 m/s), and the plan came out 3.75 % above the whole
+/// plan, where 5 SQP iterations (6 ms) after them reach it. Measured over both vehicles ×
+/// the 7 maps at 350 m, N = 300, and 3 maps at 2100 m, Δt = 0.5 s (N = 600), against the
+/// whole cold plan (one run each, reduced QP solver): under 30 ms, the 350 m plans were
+/// 0.00–9.43 % above it before (median 0.65 %) and 0.00–0.41 % after (median 0.06 %);
+/// under 50 ms, 0.00–1.73 % and 0.00–0.41 %. At 2100 m the budgets are still too short
+/// for the polish to leave the raw candidate's basin: on map type 2 +9.5 % (vehicle 1)
+/// and +10.0 % (vehicle 2) before and after under either budget; on types 5 and
+/// loss-leaf 0.00–30.7 % after, 1.5–35.2 % before (vehicle 2 / type 5 under 50 ms went
+/// from 24.2 to 26.1 %).
 fn raw_candidate(
     problem: &Problem,
     deadline: Deadline,
@@ -65,6 +80,12 @@ fn raw_candidate(
     clock: &dyn Stopwatch,
 ) -> Option<(SpeedProfile, Start)> {
     deadline.0?;
+    // A quarter of the time left, so that the polishes after it get the rest.
+    let share = Deadline(
+        deadline
+            .left(clock)
+            .map(|left| clock.elapsed() + left / RAW_SHARE_DIVISOR),
+    );
     let model = problem.energy_model();
     let feasible = |p: &SpeedProfile| problem.constraint_violation(p).is_feasible(FEASIBLE_TOL);
     let mut raw: Option<(f64, SpeedProfile, Start)> = problem
@@ -77,7 +98,7 @@ fn raw_candidate(
         .iter()
         .flat_map(|&k| launches.clone().map(move |f| (k, f)))
     {
-        if raw.is_some() && deadline.passed(clock) {
+        if raw.is_some() && share.passed(clock) {
             *cut = true;
             break;
         }
@@ -95,6 +116,10 @@ fn raw_candidate(
     }
     raw.map(|(_, p, start)| (p, start))
 }
+
+/// The unpolished candidates of a budgeted cold start ([`raw_candidate`]) are tried for
+/// at most the time left over this (once one is in).
+const RAW_SHARE_DIVISOR: u32 = 4;
 
 /// Relative distance error to which a budgeted cold start bisects its unpolished
 /// pulse-and-glide candidate before moving it onto the distance

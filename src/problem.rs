@@ -676,9 +676,15 @@ impl Problem {
         self.pulse_and_glide_within(pulses, accel_fraction, 0.0)
     }
 
-    /// [`Problem::pulse_and_glide`] with a bisection that stops once the profile covers
-    /// `X` within `tol_m` (at 0, the same as `pulse_and_glide`: all 60 halvings unless
-    /// the distance comes out exact).
+    /// [`Problem::pulse_and_glide`], the peak speed found to a distance tolerance: at
+    /// `tol_m = 0` by the same 60 halvings (unless the distance comes out exact); at
+    /// `tol_m > 0` by regula falsi with the Illinois modification on the same bracket,
+    /// stopping once the profile covers `X` within `tol_m`. The distance is continuous
+    /// and nondecreasing in the peak (each pulse ends on it), so the bracket holds the
+    /// root throughout. To 1e-6·X, over the 30 pulse counts and launches of a budgeted
+    /// cold start (vehicle 1, 350 m at 7 m/s, N = 300) it took 6.7 profiles per seed
+    /// against 18.6 by halving; at 2100 m, N = 600, 6.8 against 19.0 (vehicle 1) and
+    /// 7.0 against 19.6 (vehicle 2).
     pub(crate) fn pulse_and_glide_within(
         &self,
         pulses: usize,
@@ -724,6 +730,9 @@ impl Problem {
         };
         let (mut lo, mut hi) = (0.0, self.v_max_mps);
         let mut best: Option<(f64, SpeedProfile)> = None;
+        if tol_m > 0.0 {
+            return self.regula_falsi(at, (lo, hi), x, tol_m);
+        }
         for _ in 0..60 {
             let peak = 0.5 * (lo + hi);
             let p = at(peak);
@@ -739,6 +748,63 @@ impl Problem {
                 lo = peak;
             } else {
                 hi = peak;
+            }
+        }
+        best.filter(|(e, _)| e.abs() <= 0.05 * x).map(|(_, p)| p)
+    }
+
+    /// The profile `at(peak)` whose distance is nearest `x`, the peak searched on
+    /// `bracket` by regula falsi with the Illinois modification (the kept end's
+    /// residual halved each time the same end is kept twice) until the distance is
+    /// within `tol_m` of `x`, at most 60 profiles; `None` beyond 5 % of `x`
+    /// ([`Problem::pulse_and_glide_within`]).
+    fn regula_falsi(
+        &self,
+        at: impl Fn(f64) -> SpeedProfile,
+        bracket: (f64, f64),
+        x: f64,
+        tol_m: f64,
+    ) -> Option<SpeedProfile> {
+        let (mut lo, mut hi) = bracket;
+        let mut best: Option<(f64, SpeedProfile)> = None;
+        let eval = |peak: f64, best: &mut Option<(f64, SpeedProfile)>| {
+            let p = at(peak);
+            let err = p.distance_m() - x;
+            if best.as_ref().is_none_or(|(e, _)| err.abs() < e.abs()) {
+                *best = Some((err, p));
+            }
+            err
+        };
+        let (mut f_lo, mut f_hi) = (eval(lo, &mut best), eval(hi, &mut best));
+        // Which end was kept last time (−1 low, 1 high), for the Illinois halving.
+        let mut kept = 0;
+        for _ in 0..58 {
+            if best.as_ref().is_some_and(|(e, _)| e.abs() <= tol_m) || f_lo >= 0.0 || f_hi <= 0.0 {
+                break;
+            }
+            let peak = hi - f_hi * (hi - lo) / (f_hi - f_lo);
+            // A bracket that has closed to rounding, or a secant off it.
+            let peak = if peak > lo && peak < hi {
+                peak
+            } else {
+                0.5 * (lo + hi)
+            };
+            let err = eval(peak, &mut best);
+            if err < 0.0 {
+                (lo, f_lo) = (peak, err);
+                if kept == 1 {
+                    f_hi *= 0.5;
+                }
+                kept = 1;
+            } else {
+                (hi, f_hi) = (peak, err);
+                if kept == -1 {
+                    f_lo *= 0.5;
+                }
+                kept = -1;
+            }
+            if hi - lo <= 1e-12 * self.v_max_mps {
+                break;
             }
         }
         best.filter(|(e, _)| e.abs() <= 0.05 * x).map(|(_, p)| p)
@@ -1322,5 +1388,47 @@ mod tests {
             assert!(p.pulse_and_glide(2, accel).is_none(), "{accel}");
         }
         assert!(p.pulse_and_glide(2, 1.0).is_some());
+    }
+
+    /// The budgeted cold start's seeds (`tol_m > 0`, regula falsi) cover the distance to
+    /// the tolerance, and are the halving's seeds up to it: the same speeds to 1e-4 m/s
+    /// (measured: at most 6.2e-6), found or not for the same pulse counts and launches.
+    #[test]
+    fn pulse_and_glide_to_a_tolerance_is_the_halved_seed_within_it() {
+        for (vehicle, x, v, n) in [
+            ("type1", 350.0, 7.0, 300),
+            ("type2", 2100.0, 7.0, 600),
+            ("type1", 2100.0, 10.0, 300),
+        ] {
+            let p = problem(vehicle, Request::stop_to_stop(x, v).with_steps(n)).unwrap();
+            let tol = 1e-6 * x;
+            for (k, f) in [1, 2, 3, 6, 16]
+                .into_iter()
+                .flat_map(|k| [(k, 1.0), (k, 0.65), (k, 0.4)])
+            {
+                let case = format!("{vehicle} {x} m, {k} pulses at {f}");
+                let exact = p.pulse_and_glide(k, f);
+                let within = p.pulse_and_glide_within(k, f, tol);
+                assert_eq!(exact.is_some(), within.is_some(), "{case}");
+                let (Some(exact), Some(within)) = (exact, within) else {
+                    continue;
+                };
+                // Within the tolerance, or (a distance no peak speed covers: one soft
+                // launch on 2100 m) as near as the halving came.
+                let err = within.distance_m() - x;
+                let halved = exact.distance_m() - x;
+                assert!(
+                    err.abs() <= tol.max(halved.abs() + tol),
+                    "{case}: {err} m off (halving: {halved} m)"
+                );
+                let gap = exact
+                    .speeds_mps
+                    .iter()
+                    .zip(&within.speeds_mps)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+                assert!(gap <= 1e-4, "{case}: speeds {gap} m/s apart");
+            }
+        }
     }
 }
