@@ -358,7 +358,11 @@ impl Planner {
     pub fn plan_with_clock(&mut self, problem: &Problem, clock: &dyn Stopwatch) -> Plan {
         let t_start = clock.elapsed();
         let budget = self.sqp.settings.time_budget;
-        let deadline = Deadline(budget.map(|b| t_start + b));
+        // On a stopwatch that does not advance (replay, simulation) a budget could never
+        // run out, and the plan is the one without it. (Taken as a deadline that never
+        // passes, it was not: a budgeted cold start leaves out the binned DPs and polishes
+        // in another order, so the replay's first plans were not the node's whole plans.)
+        let deadline = Deadline(budget.filter(|_| clock.advances()).map(|b| t_start + b));
         let mut cut = false;
         let mut plan = self.plan_multiseed(problem, deadline, &mut cut, clock);
         // With a transient penalty, also continue from the optimum without it: the DP

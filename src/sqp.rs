@@ -124,15 +124,27 @@ pub trait Stopwatch {
     /// Time elapsed since the stopwatch's origin (any fixed instant, e.g. its creation).
     /// Solvers only ever use differences of two readings.
     fn elapsed(&self) -> Duration;
+
+    /// Whether the readings advance with time (`true` unless a stopwatch says
+    /// otherwise). On one that does not, a time budget can never run out, and the cold
+    /// planner plans as it does without one ([`crate::planner::Planner::plan_with_clock`]).
+    fn advances(&self) -> bool {
+        true
+    }
 }
 
-/// A stopwatch that never advances: deterministic runs (tests, replay).
+/// A stopwatch that never advances: deterministic runs (tests, replay, simulation).
+/// Time budgets do not apply on it.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct NoClock;
 
 impl Stopwatch for NoClock {
     fn elapsed(&self) -> Duration {
         Duration::ZERO
+    }
+
+    fn advances(&self) -> bool {
+        false
     }
 }
 

@@ -210,6 +210,20 @@ fn a_cut_first_plan_is_followed_by_the_whole_plan_at_the_next_state() {
         free.on_vehicle_state(t0, &rest, &NoClock).is_none(),
         "under NoClock nothing is left to do before the re-plan period"
     );
+    // ... and that plan is the one without any budget, bit for bit.
+    let unbudgeted = AdvisorConfig {
+        first_plan_budget: None,
+        ..config.clone()
+    };
+    let mut plain = Advisor::new(vehicle.clone(), powertrain.clone(), unbudgeted).unwrap();
+    plain.on_vehicle_state(t0, &rest, &NoClock);
+    let plain = plain.on_stop_target(t0, &target, &NoClock).unwrap();
+    assert_eq!(plain.speeds_mps, whole.speeds_mps);
+    assert_eq!(plain.iterations, whole.iterations);
+    assert_eq!(
+        plain.predicted_energy_j.to_bits(),
+        whole.predicted_energy_j.to_bits()
+    );
 
     // 1 ms per reading: the 30 ms budget cuts the cold plan after a few SQP runs.
     let clock = Ticks(Cell::new(Duration::ZERO), Duration::from_millis(1));
