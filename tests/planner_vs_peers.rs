@@ -188,3 +188,20 @@ fn planner_polishes_the_direct_paths_with_both_kink_weights() {
     assert!(e <= 262.1, "planner {e:.3} kWs, one kink weight 263.27 kWs");
     assert!(p.constraint_violation(&plan.profile).is_feasible(1e-6));
 }
+
+/// Found by the planner itself, not a peer: on a leg of the FTP-75 replay (vehicle 1 /
+/// map type 2, 447.7 m at 8.45 m/s, Δt = 0.5 s: N = 106) the budgeted cold start, whose
+/// first candidate is the best unpolished profile on the problem's own grid (soft and hard
+/// launches), reached 398.58 kWs in 4 SQP iterations, where the whole cold start ended at
+/// 401.32 kWs (0.69 % above). The whole cold start now polishes that candidate too.
+#[test]
+fn planner_polishes_the_best_raw_profile_on_the_problems_grid() {
+    let p = problem("type1", "type2", 447.7, 8.45, 106);
+    let plan = Planner::default().plan(&p).result;
+    let e = plan.energy.total_j / 1e3;
+    assert!(
+        e <= 398.58 * 1.001,
+        "planner {e:.3} kWs, the raw candidate polished 398.58 kWs"
+    );
+    assert!(p.constraint_violation(&plan.profile).is_feasible(1e-6));
+}
