@@ -117,10 +117,10 @@ fn raw_candidate(
 }
 
 /// The unpolished candidates of a budgeted cold start ([`raw_candidate`]) are tried for
-/// at most the time left over this (once one is in).
+/// at most the time left divided by this (once one is in).
 const RAW_SHARE_DIVISOR: u32 = 4;
 
-/// Relative distance error to which a budgeted cold start bisects its unpolished
+/// Relative distance error to which a cold start searches the peak speed of its unpolished
 /// pulse-and-glide candidate before moving it onto the distance
 /// ([`Problem::shifted_onto_distance`]).
 const RAW_SEED_DISTANCE_TOL: f64 = 1e-6;
@@ -330,7 +330,8 @@ impl Planner {
     /// steps, [`DpSettings::glide_resolving`]) a per-step DP on a fine speed grid, and the
     /// two paths of the DP with the distance relaxed by a multiplier
     /// ([`dp::solve_relaxed`]) and the paths of the binned DPs at its multiplier
-    /// ([`dp::solve_binned`], [`BINNED_BINS`]) polished there directly; the best is kept.
+    /// ([`dp::solve_binned`], [`BINNED_BINS`]) polished there directly, and last the best
+    /// unpolished profile on the problem's grid (as a budgeted start's first); the best is kept.
     pub fn plan(&mut self, problem: &Problem) -> Plan {
         self.plan_with_clock(problem, &NoClock)
     }
