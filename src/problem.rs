@@ -1137,6 +1137,18 @@ impl ConstraintReport {
         .fold(0.0, f64::max)
     }
 
+    /// The largest violation of a linear constraint (start, end, distance, speed and
+    /// acceleration bounds: all but the motor envelope); infinite for shape errors or
+    /// non-finite speeds.
+    pub fn linear_max(&self) -> f64 {
+        if self.shape || self.non_finite {
+            return f64::INFINITY;
+        }
+        [self.start, self.end, self.distance, self.speed, self.accel]
+            .into_iter()
+            .fold(0.0, f64::max)
+    }
+
     /// True when every violation is within `tol`.
     pub fn is_feasible(&self, tol: f64) -> bool {
         self.max() <= tol

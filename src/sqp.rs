@@ -1542,13 +1542,16 @@ impl Sqp {
             if !tr_active && kkt <= self.settings.tol_kkt {
                 mult = new_mult;
                 status = SqpStatus::Solved;
-                // Take the (tiny) final step if it does not increase the merit.
+                // Take the (tiny) final step if it does not increase the merit, nor move
+                // the iterate off the linear constraints: the QP's equality holds only to
+                // its tolerance, which near a degenerate solution is the reduced accuracy
+                // (a re-plan on the constant map ended 1.3 mm off the distance).
                 let mut trial = v.clone();
                 for i in 0..lay.nd {
                     trial[i + 1] = (v[i + 1] + d[i]).clamp(0.0, problem.v_max_mps);
                 }
                 let tl = self.linearize(problem, &trial, k_pen);
-                if self.merit(&tl) <= phi {
+                if self.merit(&tl) <= phi && linear_no_worse(problem, &trial, &v) {
                     v = trial;
                 }
                 break;
@@ -1665,6 +1668,17 @@ impl Sqp {
             multipliers: mult,
         }
     }
+}
+
+/// Whether speeds `trial` violate the problem's linear constraints by no more than
+/// `current` do (or by at most 10⁻⁹ of their units).
+fn linear_no_worse(problem: &Problem, trial: &[f64], current: &[f64]) -> bool {
+    let linear = |v: &[f64]| {
+        problem
+            .constraint_violation(&SpeedProfile::new(problem.dt_s, v.to_vec()))
+            .linear_max()
+    };
+    linear(trial) <= linear(current).max(1e-9)
 }
 
 /// Projects a guess onto the linear constraints (distance, speed and acceleration
