@@ -168,6 +168,10 @@ impl Deadline {
 /// picks the best (the advisor accepts a plan to the same tolerance).
 pub const FEASIBLE_TOL: f64 = 1e-6;
 
+/// Violation of the linear constraints (m/s, m, m/s²) within which a guess is polished as
+/// it is, without the projection QP.
+const LINEAR_TOL: f64 = 1e-9;
+
 /// Whether candidate `a` is better than `b` for `problem`: within every constraint to
 /// [`FEASIBLE_TOL`] beats outside; then the lower energy, or for two infeasible ones the
 /// smaller violation. (An SQP stopped at its iteration limit can return an iterate that
@@ -825,7 +829,9 @@ impl Planner {
     }
 
     /// Warm start from a previous plan shifted by `shift_s` seconds: its profile from
-    /// `t = shift_s` on, resampled to the new problem's grid, with its multipliers.
+    /// `t = shift_s` on ([`shifted_guess`]), moved onto the new distance by
+    /// [`Problem::shifted_onto_distance`] when it is off it (or else projected), with its
+    /// multipliers.
     pub fn replan(
         &mut self,
         problem: &Problem,
@@ -837,6 +843,21 @@ impl Planner {
         let n = problem.n_steps;
         let dt = problem.dt_s;
         let guess = shifted_guess(problem, old, shift_s);
+        // The shifted plan is usually off the new distance by centimetres only: moving
+        // its free nodes onto it (O(N)) spares the projection QP that would otherwise
+        // precede the SQP.
+        let report = problem.constraint_violation(&guess);
+        let guess = if report.linear_max() <= LINEAR_TOL {
+            guess
+        } else {
+            problem
+                .shifted_onto_distance(&guess)
+                .filter(|g| {
+                    let r = problem.constraint_violation(g);
+                    r.linear_max() <= LINEAR_TOL && r.envelope <= report.envelope
+                })
+                .unwrap_or(guess)
+        };
         let mult = previous
             .multipliers
             .shifted(shift_s / old.dt_s, old.dt_s, dt, n);
@@ -855,12 +876,7 @@ impl Planner {
         // (so a polish can only improve it); anything else is projected first.
         let on_grid = guess.speeds_mps.len() == problem.n_steps + 1
             && (guess.dt_s - problem.dt_s).abs() <= 1e-12 * problem.dt_s;
-        let linear_ok = on_grid && {
-            let r = problem.constraint_violation(guess);
-            [r.start, r.end, r.distance, r.speed, r.accel]
-                .iter()
-                .all(|&x| x <= 1e-9)
-        };
+        let linear_ok = on_grid && problem.constraint_violation(guess).linear_max() <= LINEAR_TOL;
         let projected = if linear_ok {
             guess.clone()
         } else {
