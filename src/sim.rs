@@ -16,7 +16,8 @@
 //! # Driver
 //! The driver follows the plan shown `reaction_s` earlier: its acceleration (the
 //! display's speed-up / hold / ease-off cue) plus a gentle correction towards its speed,
-//! `a = a_plan(t) + k·(v_plan(t) − v) + n(t)`, with the plan of the advice received at or
+//! `a = a_plan(t) + k·(v_plan(t) − v) + n(t)` (at rest, `a_plan` no lower than 0 while
+//! `v_plan > 0`: a stopped vehicle cannot brake further), with the plan of the advice received at or
 //! before `t − τ` (a driver who simply chases the advised speed with a stiff gain brakes
 //! and accelerates in a sawtooth around it, which on maps that reward gliding costs tens
 //! of percent), where `n` is an Ornstein–Uhlenbeck
@@ -517,6 +518,16 @@ impl Simulator {
         let z: f64 = self.rng.sample(rand_distr::StandardNormal);
         self.noise = phi * self.noise + d.noise_mps2 * (1.0 - phi * phi).sqrt() * z;
         let (v_ref, a_ref) = self.seen_plan();
+        // At rest, the plan's deceleration cannot slow the vehicle further and says
+        // nothing about moving off: a driver stopped short of the line, behind a plan
+        // still above their speed, moves off on the speed error alone. (Otherwise a late
+        // vehicle stopped 2 m short, advised plans to the line shorter than twice the
+        // reaction lag, only ever saw their braking half and never moved again.)
+        let a_ref = if self.v == 0.0 && v_ref > 0.0 {
+            a_ref.max(0.0)
+        } else {
+            a_ref
+        };
         let mut a = a_ref + d.gain_per_s * (v_ref - self.v) + self.noise;
         let rem = self.remaining_m();
         let d_max = self.vehicle.max_decel_mps2;
@@ -622,6 +633,36 @@ impl Simulator {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Stopped 2.5 m short of the line (beyond the arrival tolerance), behind a plan to
+    /// the line whose lagged view is already in its braking half: the driver moves off
+    /// on the speed error (the FTP-75 leg 17 of vehicle 2 / map type 2 timed out at
+    /// rest before a stopped vehicle ignored a plan's deceleration).
+    #[test]
+    fn a_driver_stopped_short_moves_off_behind_a_braking_plan() {
+        let car = Vehicle::load("type2").unwrap();
+        let pt = Powertrain::load("type2", &car.motor).unwrap();
+        let route = Route::from_csv_str("201.3,6.71\n", "r.csv").unwrap();
+        let mut config = SimConfig::default();
+        config.driver.noise_mps2 = 0.0;
+        let mut sim = Simulator::new(car, pt, route, config).unwrap();
+        sim.leg_announced = true;
+        sim.k = 100;
+        sim.odometer = 201.3 - 2.5;
+        let t = sim.t();
+        // The advisor's plan from rest to the line, shown 0.7 s ago: its speed now is
+        // 2.1 m/s, its slope −2.2 m/s².
+        sim.shown
+            .push_back((t - 0.7, 0.527, vec![0.0, 2.48, 1.32, 0.0]));
+        let (v_ref, a_ref) = sim.seen_plan();
+        assert!(v_ref > 1.0 && a_ref < -1.0, "{v_ref} {a_ref}");
+        sim.physics_step();
+        assert!(sim.v > 0.05, "still at rest: {}", sim.v);
+        // Moving, the plan's deceleration counts again.
+        let v = sim.v;
+        sim.physics_step();
+        assert!(sim.v < v, "{} after {v}", sim.v);
+    }
 
     #[test]
     fn routes_from_cycles_and_csv() {
