@@ -1122,19 +1122,7 @@ pub struct ConstraintReport {
 impl ConstraintReport {
     /// The largest violation (infinite for shape errors or non-finite speeds).
     pub fn max(&self) -> f64 {
-        if self.shape || self.non_finite {
-            return f64::INFINITY;
-        }
-        [
-            self.start,
-            self.end,
-            self.distance,
-            self.speed,
-            self.accel,
-            self.envelope,
-        ]
-        .into_iter()
-        .fold(0.0, f64::max)
+        self.linear_max().max(self.envelope)
     }
 
     /// The largest violation of a linear constraint (start, end, distance, speed and

@@ -17,8 +17,8 @@
 //! The driver follows the plan shown `reaction_s` earlier: its acceleration (the
 //! display's speed-up / hold / ease-off cue) plus a gentle correction towards its speed,
 //! `a = a_plan(t) + k·(v_plan(t) − v) + n(t)` (at rest, `a_plan` no lower than 0 while
-//! `v_plan > 0`: a stopped vehicle cannot brake further), with the plan of the advice received at or
-//! before `t − τ` (a driver who simply chases the advised speed with a stiff gain brakes
+//! `v_plan > 0`: a stopped vehicle cannot brake further), with the plan of the advice
+//! received at or before `t − τ` (a driver who simply chases the advised speed with a stiff gain brakes
 //! and accelerates in a sawtooth around it, which on maps that reward gliding costs tens
 //! of percent), where `n` is an Ornstein–Uhlenbeck
 //! process (standard deviation `noise_mps2`, correlation time `noise_tau_s`) drawn from
