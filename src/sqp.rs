@@ -238,7 +238,7 @@ pub enum QpSolver {
     /// The interior-point method of [`crate::qp`] on the reduced KKT system (the
     /// inequality rows eliminated), factored by Clarabel's QDLDL. Measured on the peer
     /// sweep's 120 problems: 1.6× faster, and its SQP paths end in different local
-    /// optima in 6 of them (2 lower, 4 higher by more than 0.1 %; README).
+    /// optima in 6 of them (2 lower, 4 higher by more than 0.1 %; `docs/optimizer.md`).
     Reduced,
 }
 
@@ -1824,7 +1824,7 @@ mod tests {
     /// The cost of each interior-point iteration is the LDLᵀ factor of the KKT system;
     /// the QP's banded pattern (with its one dense distance row) must keep that factor
     /// linear in N under Clarabel's AMD ordering (measured: 5 685 nonzeros in L for the
-    /// 3 298 rows at N = 300, the README's *Where the time goes*).
+    /// 3 298 rows at N = 300, `docs/optimizer.md`, *Re-measured at `6935d36`*).
     #[test]
     fn kkt_factor_has_no_fill_in() {
         for (n, k_pen) in [(60, 0), (300, 0), (300, 6)] {
