@@ -175,8 +175,9 @@ fn transitions(
 /// this table). The table grows to the largest DP solved and stays that size.
 #[derive(Default, Clone)]
 pub struct DpWorkspace {
-    /// `values[k · stride + i · n_x + jx]`: cost to go from stage `k`, speed node `i`,
-    /// distance node `jx`.
+    /// `values[(K − k) · stride + i · n_x + jx]`: cost to go from stage `k` of `K`, speed
+    /// node `i`, distance node `jx` — the last stage first, so that the table is written
+    /// (and its pages touched) stage by stage as the backward pass reaches them.
     values: Vec<f64>,
 }
 
@@ -198,6 +199,18 @@ pub fn solve_with(
     problem: &Problem,
     settings: &DpSettings,
     workspace: &mut DpWorkspace,
+) -> Option<DpSolution> {
+    solve_with_until(problem, settings, workspace, &mut || false)
+}
+
+/// [`solve_with`], given up (`None`) once `stop` returns `true`; it is asked before each
+/// stage of the backward pass, so that a planner under a time budget (which passes its
+/// deadline: the core reads no clock) overruns it by one stage at most.
+pub fn solve_with_until(
+    problem: &Problem,
+    settings: &DpSettings,
+    workspace: &mut DpWorkspace,
+    stop: &mut dyn FnMut() -> bool,
 ) -> Option<DpSolution> {
     let k_stages = settings.stages.max(2);
     let dt = problem.duration_s() / k_stages as f64;
@@ -236,13 +249,16 @@ pub fn solve_with(
         vf[j] * (1.0 - f) + vf[j + 1] * f
     };
 
-    // values[k * stride + i * n_x + jx]
+    // values[(k_stages − k) * stride + i * n_x + jx], grown by one stage at a time, so
+    // that a stop is not held up by writing the whole table first (a seed DP at 2100 m,
+    // Δt = 0.5 s, written whole, ran 17 ms past a 50 ms deadline).
     let stride = (n_v + 1) * n_x;
+    let slot = |k: usize| (k_stages - k) * stride;
     let values = &mut workspace.values;
     values.clear();
-    values.resize(stride * (k_stages + 1), BIG);
-    for (jx, slot) in values[k_stages * stride..][..n_x].iter_mut().enumerate() {
-        *slot = w_short * (x_total - jx as f64 * dx);
+    values.resize(stride, BIG);
+    for (jx, v) in values[..n_x].iter_mut().enumerate() {
+        *v = w_short * (x_total - jx as f64 * dx);
     }
     // Distance window of each stage: no more than the fastest profile has covered, and
     // no less than X minus what the fastest profile could still cover.
@@ -259,10 +275,14 @@ pub fn solve_with(
         })
         .collect();
     for k in (1..k_stages).rev() {
+        if stop() {
+            return None;
+        }
         let (wlo, whi) = window[k];
-        let (head, tail) = values.split_at_mut((k + 1) * stride);
-        let next = &tail[..stride];
-        let cur = &mut head[k * stride..];
+        values.resize(slot(k) + stride, BIG);
+        let (head, tail) = values.split_at_mut(slot(k));
+        let next = &head[slot(k + 1)..];
+        let cur = &mut tail[..stride];
         for i in 0..=cap[k].min(n_v) {
             for &(j, cost, dist) in &table[i] {
                 if j > cap[k + 1] {
@@ -308,7 +328,7 @@ pub fn solve_with(
             if j > cap[k + 1] {
                 continue;
             }
-            let vf = &values[(k + 1) * stride + j * n_x..][..n_x];
+            let vf = &values[slot(k + 1) + j * n_x..][..n_x];
             let val = cost + interp(vf, x + dist);
             if val < BIG / 2.0 && best.is_none_or(|b| val < b.1) {
                 best = Some((j, val, dist));
@@ -352,6 +372,8 @@ pub struct RelaxedSolution {
     pub multiplier_j_per_m: f64,
     /// Backward passes run.
     pub passes: usize,
+    /// Whether the search ran to its end ([`solve_relaxed_until`] may stop it early).
+    pub complete: bool,
 }
 
 /// Most backward passes of [`solve_relaxed`]'s search for the multiplier.
@@ -379,6 +401,22 @@ pub const RELAXED_LAMBDA_TOL: f64 = 1e-3;
 /// distance and polished. The road grade and the transient penalty are left out, as in
 /// [`solve`]. `None` when no grid path reaches the stop or none covers `X`.
 pub fn solve_relaxed(problem: &Problem, speed_step_mps: f64) -> Option<RelaxedSolution> {
+    solve_relaxed_until(problem, speed_step_mps, &mut || false)
+}
+
+/// [`solve_relaxed`], stopped early once `stop` returns `true`; it is asked before each
+/// backward pass. Stopped during the bisection, the result is the bracket found so far
+/// (`complete` false: the multiplier is known to less than [`RELAXED_LAMBDA_TOL`]);
+/// stopped before any path covers `X`, `None`. A planner under a time budget passes its
+/// deadline (the core reads no clock), so the DP overruns it by one pass at most.
+pub fn solve_relaxed_until(
+    problem: &Problem,
+    speed_step_mps: f64,
+    stop: &mut dyn FnMut() -> bool,
+) -> Option<RelaxedSolution> {
+    if stop() {
+        return None;
+    }
     let lattice = Lattice::new(problem, speed_step_mps);
     let x_total = lattice.x_total;
     let mut pass = Pass::new(&lattice);
@@ -396,7 +434,12 @@ pub fn solve_relaxed(problem: &Problem, speed_step_mps: f64) -> Option<RelaxedSo
         .map(|p| lattice.model.evaluate(&p).total_j / x_total)
         .filter(|l| l.is_finite() && *l > 0.0)
         .unwrap_or(100.0);
+    let mut complete = true;
     while passes < RELAXED_MAX_PASSES && (over.is_none() || under.is_none()) {
+        if stop() {
+            complete = false;
+            break;
+        }
         passes += 1;
         let (path, x) = run(lambda)?;
         if x >= x_total {
@@ -412,7 +455,11 @@ pub fn solve_relaxed(problem: &Problem, speed_step_mps: f64) -> Option<RelaxedSo
     }
     let (mut hi, mut hi_path) = over?;
     let mut lo = under.as_ref().map_or(0.0, |u| u.0);
-    while passes < RELAXED_MAX_PASSES && hi - lo > RELAXED_LAMBDA_TOL * hi {
+    while complete && passes < RELAXED_MAX_PASSES && hi - lo > RELAXED_LAMBDA_TOL * hi {
+        if stop() {
+            complete = false;
+            break;
+        }
         passes += 1;
         let mid = 0.5 * (lo + hi);
         let Some((path, x)) = run(mid) else { break };
@@ -428,6 +475,7 @@ pub fn solve_relaxed(problem: &Problem, speed_step_mps: f64) -> Option<RelaxedSo
         under: under.map(|(_, p)| lattice.solution(p)),
         multiplier_j_per_m: hi,
         passes,
+        complete,
     })
 }
 
@@ -932,6 +980,70 @@ mod tests {
         );
         assert_eq!(sol.over.profile.speeds_mps.len(), 7);
         assert_eq!(sol.over.profile.speeds_mps[6], 0.0);
+    }
+
+    /// Asked to stop, the relaxed DP stops: before its first pass it returns nothing;
+    /// stopped in the bisection, the bracket found so far, marked incomplete, whose over
+    /// path still covers `X`; never asked, the whole search (`complete`). Each answer is
+    /// asked for once per pass, plus once before the lattice is built.
+    #[test]
+    fn relaxed_dp_stops_when_asked() {
+        let p = problem(350.0, 7.0, 100);
+        let whole = solve_relaxed(&p, 0.5).expect("a path");
+        assert!(
+            whole.complete && whole.passes > 4,
+            "{} passes",
+            whole.passes
+        );
+        assert!(solve_relaxed_until(&p, 0.5, &mut || true).is_none());
+        for allowed in [3, 5] {
+            let mut asked = 0;
+            let stop = &mut || {
+                asked += 1;
+                asked > allowed + 1
+            };
+            let Some(cut) = solve_relaxed_until(&p, 0.5, stop) else {
+                // Three passes need not have found a path over X.
+                assert_eq!(allowed, 3);
+                continue;
+            };
+            assert!(!cut.complete);
+            assert_eq!(cut.passes, allowed);
+            assert!(cut.over.distance_error_m >= -1e-9);
+            assert!(cut.multiplier_j_per_m >= whole.multiplier_j_per_m * (1.0 - 1e-12));
+        }
+        let mut asked = 0;
+        let never = solve_relaxed_until(&p, 0.5, &mut || {
+            asked += 1;
+            false
+        })
+        .expect("a path");
+        assert_eq!(asked, never.passes + 1);
+        assert_eq!(never.over.profile.speeds_mps, whole.over.profile.speeds_mps);
+    }
+
+    /// Asked to stop, the DP over speed × distance gives up (`None`) at the next stage;
+    /// never asked, it returns what [`solve`] does, in a reused workspace too (the table
+    /// is written stage by stage, last stage first).
+    #[test]
+    fn dp_gives_up_when_asked_and_not_otherwise() {
+        let p = problem(350.0, 7.0, 50);
+        let settings = DpSettings::coarse(&p);
+        let whole = solve(&p, &settings).expect("a path");
+        let mut ws = DpWorkspace::default();
+        let mut asked = 0;
+        let stop = &mut || {
+            asked += 1;
+            asked > 10
+        };
+        assert!(solve_with_until(&p, &settings, &mut ws, stop).is_none());
+        assert_eq!(asked, 11);
+        // The same workspace, after a larger problem and the stopped one.
+        let larger = problem(700.0, 7.0, 80);
+        solve_with(&larger, &DpSettings::coarse(&larger), &mut ws).expect("a path");
+        let again = solve_with_until(&p, &settings, &mut ws, &mut || false).expect("a path");
+        assert_eq!(again.profile.speeds_mps, whole.profile.speeds_mps);
+        assert_eq!(again.energy_j, whole.energy_j);
     }
 
     /// The binned DP reaches the distance where the relaxation cannot: on a 6-step
