@@ -52,6 +52,69 @@ pub const PULSE_COUNTS: [usize; 10] = [1, 2, 3, 4, 5, 6, 8, 10, 12, 16];
 /// 3 m/s² against the 4.6 m/s² of a hard seed.
 pub const SOFT_PULSE_ACCELS: [f64; 2] = [0.65, 0.4];
 
+/// Speed step of a budgeted cold start's first relaxed DP ([`dp::solve_relaxed_until`]),
+/// m/s: a backward pass costs about `(0.3 / 0.1)² = 9` times less than at
+/// [`dp::RELAXED_SPEED_STEP_MPS`], on which the DP runs next only if the first one's time
+/// times that ratio fits in the time left.
+pub const BUDGET_RELAXED_SPEED_STEP_MPS: f64 = 0.3;
+
+/// The relaxed DP ([`dp::solve_relaxed`]) of a cold start. Without a budget, at
+/// [`dp::RELAXED_SPEED_STEP_MPS`]. Under one, each pass only while time is left
+/// ([`dp::solve_relaxed_until`]): first on the coarser [`BUDGET_RELAXED_SPEED_STEP_MPS`],
+/// then, if the time it took times the ratio of the two grids' work fits in the time
+/// left, on the fine step, whose result replaces the coarse one's if its search ran to
+/// the end; cut otherwise.
+///
+/// Uninterrupted on the fine step, the DP took 39–55 ms of a 50 ms budget at 2100 m,
+/// Δt = 0.5 s (N = 420–600). With this and the other DPs stopping at the deadline
+/// (`solve --qp-solver reduced --time-budget-ms B`, vehicles 1 and 2 × the seven maps ×
+/// 350, 700 and 2100 m, the binaries before and after run in turn on each problem):
+/// under 50 ms at Δt = 0.5 s the plans took 50–53 ms (median 50) against 50–119 ms
+/// (median 55), under 30 ms at N = 300 30–34 ms (median 30) against 30–54 ms (median
+/// 33); their energy above the unbudgeted plan was as before (median 0.01 % and 0.07 %
+/// against 0.01 % and 0.08 %, 18 and 20 of the 42 problems above 0.1 % in both, worst
+/// 11.7 % and 10.4 % against 11.6 % and 10.1 %: at 2100 m on maps type 2–4 neither
+/// budget leaves the first candidate's basin).
+fn relaxed_in_time(
+    problem: &Problem,
+    deadline: Deadline,
+    cut: &mut bool,
+    clock: &dyn Stopwatch,
+) -> Option<dp::RelaxedSolution> {
+    if deadline.skips(clock, cut) {
+        return None;
+    }
+    if deadline.0.is_none() {
+        return dp::solve_relaxed(problem, dp::RELAXED_SPEED_STEP_MPS);
+    }
+    // One reading of the clock per pass, and one between the two DPs.
+    let stopped = std::cell::Cell::new(false);
+    let stop = &mut || {
+        let passed = deadline.passed(clock);
+        stopped.set(passed);
+        passed
+    };
+    let t0 = clock.elapsed();
+    let coarse = dp::solve_relaxed_until(problem, BUDGET_RELAXED_SPEED_STEP_MPS, stop);
+    let fine = (!stopped.get())
+        .then(|| {
+            let now = clock.elapsed();
+            let ratio = (BUDGET_RELAXED_SPEED_STEP_MPS / dp::RELAXED_SPEED_STEP_MPS).powi(2);
+            let predicted = now.saturating_sub(t0).mul_f64(ratio);
+            let left = deadline
+                .0
+                .map_or(Duration::ZERO, |at| at.saturating_sub(now));
+            (predicted <= left)
+                .then(|| dp::solve_relaxed_until(problem, dp::RELAXED_SPEED_STEP_MPS, stop))
+        })
+        .flatten()
+        .flatten()
+        .filter(|r| r.complete);
+    // Cut unless the fine DP ran to its end.
+    *cut |= fine.is_none();
+    fine.or(coarse)
+}
+
 /// The first candidate of a cold start under a budget (and the last without one): the better
 /// of the accelerate–cruise–brake profile and the pulse-and-glide profiles on the
 /// problem's grid, unpolished, each within every constraint. The pulse-and-glide peak
@@ -348,8 +411,10 @@ impl Planner {
     /// accelerate–cruise–brake profile and the pulse-and-glide profiles on the problem's
     /// grid, unpolished, is the first candidate, so that a plan exists however short the
     /// budget; it and then the two paths of the relaxed DP ([`dp::solve_relaxed`]) are
-    /// polished next, each with a quarter of the time left (the DPs cannot be
-    /// interrupted: one that has started runs to its end). The binned DPs
+    /// polished next, each with a quarter of the time left. The DPs stop at the deadline
+    /// too (the relaxed DP between its passes, the DPs over speed × distance between
+    /// stages: [`dp::solve_relaxed_until`], [`dp::solve_with_until`]; under a budget the
+    /// relaxed DP runs first on [`BUDGET_RELAXED_SPEED_STEP_MPS`]). The binned DPs
     /// ([`dp::solve_binned`]), 8–550 ms each at N = 100–300, are left out under a budget. A
     /// plan cut short this way has status
     /// [`SqpStatus::TimeBudget`], whatever the status of the candidate it kept.
@@ -527,9 +592,7 @@ impl Planner {
         // ([`dp::solve_relaxed`]; below, with the other direct candidates): under a
         // budget they come next, each polished with a quarter of the time left, as they
         // take milliseconds to find and often seed the best basin.
-        let relaxed = (!deadline.skips(clock, cut))
-            .then(|| dp::solve_relaxed(problem, dp::RELAXED_SPEED_STEP_MPS))
-            .flatten();
+        let relaxed = relaxed_in_time(problem, deadline, cut, clock);
         let relaxed_paths = relaxed
             .iter()
             .flat_map(|r| std::iter::once(&r.over).chain(&r.under));
@@ -556,10 +619,11 @@ impl Planner {
             .iter()
             .filter(|_| !deadline.skips(clock, cut))
             .filter_map(|&g| {
-                dp::solve_with(
+                dp::solve_with_until(
                     stage_problem,
                     &seed_settings(stage_problem, g),
                     &mut self.dp,
+                    &mut || deadline.passed(clock),
                 )
             })
             .map(|sol| sol.profile)
@@ -635,7 +699,10 @@ impl Planner {
         // path keeps both passes.
         let mut dp_in_time = |settings: &DpSettings| {
             (!deadline.skips(clock, cut))
-                .then(|| dp::solve_with(problem, settings, &mut self.dp))
+                .then(|| {
+                    let stop = &mut || deadline.passed(clock);
+                    dp::solve_with_until(problem, settings, &mut self.dp, stop)
+                })
                 .flatten()
         };
         let coarse_dp = DpSettings::coarse(problem);

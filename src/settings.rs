@@ -109,10 +109,12 @@ fn get_bool(a: &RosArgs, name: &str, default: bool) -> Result<bool, ParamsError>
 /// at 50 ms it publishes its best valid iterate, and the next re-plan continues.
 pub const DEFAULT_WARM_TIME_BUDGET_MS: f64 = 50.0;
 
-/// Default `first_plan_budget_ms`: a new segment's whole cold plan takes 0.13–5 s at
-/// N = 100–300 (README, *The optimizer*); cut at 50 ms, the first advice follows the stop
-/// at once (0.6–9 % above the whole plan's energy at 350 m, up to 24 % at 2100 m), and the
-/// whole plan replaces it at the next vehicle state.
+/// Default `first_plan_budget_ms`: a new segment's whole cold plan takes 0.28–1.0 s at
+/// 350 m, 0.62–3.0 s at 700 m and 1.6–7.2 s at 2100 m at the node's Δt = 0.5 s (reduced
+/// solver, vehicles 1 and 2 × the seven maps); cut at 50 ms, the first advice follows the
+/// stop at once (above the whole plan's energy by 0.00–0.45 % at 350 m, 0.00–2.9 % at
+/// 700 m, 0.00–11.7 % at 2100 m, median 1.2 %), and the whole plan replaces it at the next
+/// vehicle state.
 pub const DEFAULT_FIRST_PLAN_BUDGET_MS: f64 = 50.0;
 
 /// A time budget from a parameter in ms: none unless it is > 0 (NaN included).
