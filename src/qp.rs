@@ -31,11 +31,12 @@
 //! (3 298 at N = 300); here the `m` inequality rows are eliminated first, leaving order
 //! `n + 1` (900 at N = 300). `GᵀWG` has the banded pattern of the steps (each row of `G`
 //! couples the speeds of one step, or of one penalty window), so its sparse LDLᵀ —
-//! Clarabel's QDLDL, the same factorization Clarabel uses — stays linear in N. The
-//! pattern is fixed by the QP layout: it is analysed once and each iteration only
-//! refactors. The elimination order is approximate minimum degree by default, or given
-//! by a caller that knows the structure ([`ReducedQp::with_ordering`]; the SQP's order
-//! adds no fill at all, and the advisor analyses a new horizon at every re-plan). The
+//! QDLDL's, the factorization Clarabel uses — stays linear in N. The pattern is fixed by
+//! the QP layout: it is analysed once, elimination tree and row patterns included, and
+//! each iteration only runs QDLDL's arithmetic (`ldl`, the same bits). The elimination
+//! order is approximate minimum degree by default, or given by a caller that knows the
+//! structure ([`ReducedQp::with_ordering`]; the SQP's order adds no fill at all, and the
+//! advisor analyses a new horizon at every re-plan). The
 //! normal equations square the condition number of the full system; a small static
 //! regularization `δ` (and QDLDL's dynamic one) keep the factorization defined, and each
 //! iterate's residuals are recomputed from the data, so the inexact steps do not bias
@@ -64,8 +65,11 @@
 //! QP) and §14.2 (Mehrotra's predictor-corrector); Goulart & Chen, *Clarabel: An
 //! interior-point solver for conic programs with quadratic objectives* (2024).
 
+mod ldl;
+
 use clarabel::algebra::CscMatrix;
 use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettingsBuilder};
+use ldl::Ldl;
 
 /// Static regularization of the reduced KKT matrix (primal block `+δ`, equality `−δ`).
 const DELTA: f64 = 1e-10;
@@ -164,9 +168,8 @@ pub struct ReducedQp {
     /// `(nonzero of A in row 0, reduced-matrix entry in column n)`.
     eq: Vec<(usize, usize)>,
     products: Vec<Product>,
-    all_k: Vec<usize>,
-    kv: Vec<f64>,
-    factor: QDLDLFactorisation<f64>,
+    /// The reduced matrix's factorization; its values are assembled in its own order.
+    ldl: Ldl,
     /// The last iterate within the reduced accuracy, returned if a later one fails.
     x_ok: Vec<f64>,
     z_ok: Vec<f64>,
@@ -196,8 +199,8 @@ impl std::fmt::Debug for ReducedQp {
         f.debug_struct("ReducedQp")
             .field("n", &self.n)
             .field("m", &self.m)
-            .field("nnz_reduced", &self.kv.len())
-            .field("nnz_l", &self.factor.nnzL())
+            .field("nnz_reduced", &self.ldl.nnz_a())
+            .field("nnz_l", &self.ldl.nnz_l())
             .field("products", &self.products.len())
             .finish_non_exhaustive()
     }
@@ -319,12 +322,12 @@ impl ReducedQp {
                 .expect("every looked-up entry is in the pattern")
         };
         let nnz = rowval.len();
-        let p_to_k = (0..n)
+        let p_to_k: Vec<usize> = (0..n)
             .flat_map(|j| (p.colptr[j]..p.colptr[j + 1]).map(move |idx| (p.rowval[idx], j)))
             .map(|e| at(&e))
             .collect();
         let diag_k: Vec<usize> = (0..=n).map(|i| at(&(i, i))).collect();
-        let eq = rows[0].iter().map(|&(c, idx)| (idx, at(&(c, n)))).collect();
+        let eq: Vec<(usize, usize)> = rows[0].iter().map(|&(c, idx)| (idx, at(&(c, n)))).collect();
         let mut products = Vec::new();
         for (r, row) in rows.iter().enumerate().skip(1) {
             for (u, &(cu, iu)) in row.iter().enumerate() {
@@ -349,13 +352,28 @@ impl ReducedQp {
         let kmat = CscMatrix::new(n + 1, n + 1, colptr, rowval, kv.clone());
         let mut signs = vec![1i8; n + 1];
         signs[n] = -1;
-        let mut builder = QDLDLSettingsBuilder::default();
-        builder.Dsigns(signs);
-        if let Some(perm) = perm {
-            builder.perm(perm);
+        // The elimination order: the caller's, or QDLDL's approximate minimum degree.
+        let perm = match perm {
+            Some(perm) => perm,
+            None => {
+                let mut builder = QDLDLSettingsBuilder::default();
+                builder.Dsigns(signs.clone());
+                let settings = builder.build().ok()?;
+                QDLDLFactorisation::new(&kmat, Some(settings)).ok()?.perm
+            }
+        };
+        let ldl = Ldl::new(&kmat, &perm, &signs)?;
+        // Every entry is assembled where the factorization holds it.
+        let (mut p_to_k, mut diag_k, mut eq, mut products) = (p_to_k, diag_k, eq, products);
+        for k in p_to_k.iter_mut().chain(diag_k.iter_mut()) {
+            *k = ldl.slot(*k);
         }
-        let settings = builder.build().ok()?;
-        let factor = QDLDLFactorisation::new(&kmat, Some(settings)).ok()?;
+        for (_, k) in eq.iter_mut() {
+            *k = ldl.slot(*k);
+        }
+        for pr in products.iter_mut() {
+            pr.k = ldl.slot(pr.k as usize) as u32;
+        }
         Some(Self {
             n,
             m,
@@ -367,9 +385,7 @@ impl ReducedQp {
             diag_k,
             eq,
             products,
-            all_k: (0..nnz).collect(),
-            kv,
-            factor,
+            ldl,
             x_ok: vec![0.0; n],
             z_ok: vec![0.0; m],
             solved: false,
@@ -396,7 +412,7 @@ impl ReducedQp {
     /// lower, as QDLDL stores it): the fill the elimination order adds is their
     /// difference less the `n + 1` diagonal entries.
     pub fn nonzeros(&self) -> (usize, usize) {
-        (self.kv.len(), self.factor.nnzL())
+        (self.ldl.nnz_a(), self.ldl.nnz_l())
     }
 
     /// Makes `x` (length n) and `z` (length m) the start of the next
@@ -512,7 +528,7 @@ impl ReducedQp {
                 *r = -qj + atz;
             }
             self.rhs[n] = b[0];
-            self.factor.solve(&mut self.rhs);
+            self.ldl.solve(&mut self.rhs);
             self.x.copy_from_slice(&self.rhs[..n]);
             self.a_times(a_nz);
             for (((s, z), &bi), &ax) in self.s.iter_mut().zip(&mut self.z).zip(b).zip(&self.ax) {
@@ -671,23 +687,22 @@ impl ReducedQp {
 
     /// Assembles `[P + GᵀWG + δI, a₀; a₀ᵀ, −δ]` and refactors it.
     fn factorize(&mut self, p_nz: &[f64], a_nz: &[f64]) -> Result<(), ()> {
-        self.kv.fill(0.0);
+        let (kv, w) = (self.ldl.values_mut(), &self.w[..]);
+        kv.fill(0.0);
         for (&k, &v) in self.p_to_k.iter().zip(p_nz) {
-            self.kv[k] += v;
+            kv[k] += v;
         }
         for &k in &self.diag_k[..self.n] {
-            self.kv[k] += DELTA;
+            kv[k] += DELTA;
         }
-        let (kv, w) = (&mut self.kv[..], &self.w[..]);
         for pr in &self.products {
             kv[pr.k as usize] += w[pr.row as usize] * a_nz[pr.ia as usize] * a_nz[pr.ib as usize];
         }
         for &(idx, k) in &self.eq {
-            self.kv[k] = a_nz[idx];
+            kv[k] = a_nz[idx];
         }
-        self.kv[self.diag_k[self.n]] = -DELTA;
-        self.factor.update_values(&self.all_k, &self.kv);
-        self.factor.refactor().map_err(|_| ())
+        kv[self.diag_k[self.n]] = -DELTA;
+        self.ldl.refactor().map_err(|_| ())
     }
 
     /// The Newton direction for the current `rc`: `dx` in `rhs[..n]`, `dz`, `ds`;
@@ -720,7 +735,7 @@ impl ReducedQp {
             *rhs = -rd - acc;
         }
         self.rhs[n] = -self.rp[0];
-        self.factor.solve(&mut self.rhs);
+        self.ldl.solve(&mut self.rhs);
         self.gdx.fill(0.0);
         let gdx = &mut self.gdx[..];
         for (&dxj, col) in self.rhs[..n].iter().zip(self.a_colptr.windows(2)) {
@@ -749,10 +764,12 @@ impl ReducedQp {
             *dz_i = dz;
             *ds_i = ds;
             sum += ds + dz;
-            if ds < 0.0 {
+            // Each ratio is divided out only where it can lower α (a margin far above
+            // the rounding, so that the same ratios win as if all were divided).
+            if ds < 0.0 && may_bound(s, ds, alpha) {
                 alpha = alpha.min(-s / ds);
             }
-            if dz < 0.0 {
+            if dz < 0.0 && may_bound(z, dz, alpha) {
                 alpha = alpha.min(-z / dz);
             }
         }
@@ -804,6 +821,15 @@ impl ReducedQp {
             }
         }
     }
+}
+
+/// Whether the step to the boundary of `v ≥ 0` along `dv < 0`, `−v/dv`, can be below
+/// `alpha`: `v ≤ α·|dv|` with a relative margin of 10⁻⁹, or a product too small to
+/// compare. It never says no to a ratio that is below `alpha` once divided (the division
+/// and the product each round by at most 2⁻⁵³ relative), so `α` comes out the same.
+fn may_bound(v: f64, dv: f64, alpha: f64) -> bool {
+    let reach = alpha * -dv;
+    v <= reach * (1.0 + 1e-9) || reach < f64::MIN_POSITIVE
 }
 
 /// Moves `v` strictly inside the nonnegative orthant: `v + (1 + α)` with `α = −min v`

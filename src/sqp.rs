@@ -236,7 +236,7 @@ pub enum QpSolver {
     #[default]
     Clarabel,
     /// The interior-point method of [`crate::qp`] on the reduced KKT system (the
-    /// inequality rows eliminated), factored by Clarabel's QDLDL. Measured on the peer
+    /// inequality rows eliminated), factored by QDLDL's LDLᵀ. Measured on the peer
     /// sweep's 120 problems: 1.6× faster, and its SQP paths end in different local
     /// optima in 6 of them (2 lower, 4 higher by more than 0.1 %; `docs/optimizer.md`).
     Reduced,

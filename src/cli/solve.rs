@@ -35,7 +35,7 @@ pub struct SolveArgs {
     #[arg(long)]
     json: bool,
     /// Solver of the SQP's QPs: `clarabel`, or `reduced` (an interior-point method on the
-    /// reduced KKT system, factored by Clarabel's LDLᵀ; faster, see the README).
+    /// reduced KKT system, factored by QDLDL's LDLᵀ; faster, see the README).
     #[arg(long, value_name = "SOLVER", default_value = "clarabel")]
     qp_solver: QpSolver,
     /// Wall-time budget of the whole cold plan, ms: the seeds and polishes that do not fit
