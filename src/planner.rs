@@ -101,10 +101,7 @@ fn relaxed_in_time(
             let now = clock.elapsed();
             let ratio = (BUDGET_RELAXED_SPEED_STEP_MPS / dp::RELAXED_SPEED_STEP_MPS).powi(2);
             let predicted = now.saturating_sub(t0).mul_f64(ratio);
-            let left = deadline
-                .0
-                .map_or(Duration::ZERO, |at| at.saturating_sub(now));
-            (predicted <= left)
+            (predicted <= deadline.left_at(now))
                 .then(|| dp::solve_relaxed_until(problem, dp::RELAXED_SPEED_STEP_MPS, stop))
         })
         .flatten()
@@ -211,7 +208,12 @@ struct Deadline(Option<Duration>);
 impl Deadline {
     /// Time left: `None` without a budget, `Some(ZERO)` once it has run out.
     fn left(self, clock: &dyn Stopwatch) -> Option<Duration> {
-        self.0.map(|at| at.saturating_sub(clock.elapsed()))
+        self.0.map(|_| self.left_at(clock.elapsed()))
+    }
+
+    /// Time left at the reading `now` (zero without a budget).
+    fn left_at(self, now: Duration) -> Duration {
+        self.0.map_or(Duration::ZERO, |at| at.saturating_sub(now))
     }
 
     /// Whether the budget has run out.

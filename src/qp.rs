@@ -322,12 +322,13 @@ impl ReducedQp {
                 .expect("every looked-up entry is in the pattern")
         };
         let nnz = rowval.len();
-        let p_to_k: Vec<usize> = (0..n)
+        let mut p_to_k: Vec<usize> = (0..n)
             .flat_map(|j| (p.colptr[j]..p.colptr[j + 1]).map(move |idx| (p.rowval[idx], j)))
             .map(|e| at(&e))
             .collect();
-        let diag_k: Vec<usize> = (0..=n).map(|i| at(&(i, i))).collect();
-        let eq: Vec<(usize, usize)> = rows[0].iter().map(|&(c, idx)| (idx, at(&(c, n)))).collect();
+        let mut diag_k: Vec<usize> = (0..=n).map(|i| at(&(i, i))).collect();
+        let mut eq: Vec<(usize, usize)> =
+            rows[0].iter().map(|&(c, idx)| (idx, at(&(c, n)))).collect();
         let mut products = Vec::new();
         for (r, row) in rows.iter().enumerate().skip(1) {
             for (u, &(cu, iu)) in row.iter().enumerate() {
@@ -349,7 +350,7 @@ impl ReducedQp {
         }
         let kn = diag_k[n];
         kv[kn] = -1.0;
-        let kmat = CscMatrix::new(n + 1, n + 1, colptr, rowval, kv.clone());
+        let kmat = CscMatrix::new(n + 1, n + 1, colptr, rowval, kv);
         let mut signs = vec![1i8; n + 1];
         signs[n] = -1;
         // The elimination order: the caller's, or QDLDL's approximate minimum degree.
@@ -364,7 +365,6 @@ impl ReducedQp {
         };
         let ldl = Ldl::new(&kmat, &perm, &signs)?;
         // Every entry is assembled where the factorization holds it.
-        let (mut p_to_k, mut diag_k, mut eq, mut products) = (p_to_k, diag_k, eq, products);
         for k in p_to_k.iter_mut().chain(diag_k.iter_mut()) {
             *k = ldl.slot(*k);
         }
