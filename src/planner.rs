@@ -52,6 +52,19 @@ pub const PULSE_COUNTS: [usize; 10] = [1, 2, 3, 4, 5, 6, 8, 10, 12, 16];
 /// 3 m/s² against the 4.6 m/s² of a hard seed.
 pub const SOFT_PULSE_ACCELS: [f64; 2] = [0.65, 0.4];
 
+/// Pulse windows of the cold start's pulse-and-glide seeds that end on one long glide:
+/// their pulses are spread over this fraction of the trip ([`Problem::pulse_and_glide`]
+/// spreads them over all of it). On long trips the optimum cruises on short pulses and
+/// then coasts a long way to the stop: vehicle 1 / map type 2 / 2100 m at 10 m/s
+/// (N = 300) coasts the last 90 of its 210 s, from 13 m/s, and polished from the
+/// best pulse-and-glide seed spread over the whole trip a budgeted plan stayed 9.5 %
+/// above the whole cold plan, in the basin of two large pulses.
+pub const PULSE_WINDOWS: [f64; 2] = [0.5, 0.7];
+
+/// Pulse counts of the seeds of [`PULSE_WINDOWS`], each at the hardest launch and at the
+/// first of [`SOFT_PULSE_ACCELS`].
+pub const WINDOWED_PULSE_COUNTS: [usize; 5] = [2, 3, 4, 8, 12];
+
 /// Speed step of a budgeted cold start's first relaxed DP ([`dp::solve_relaxed_until`]),
 /// m/s: a backward pass costs about `(0.3 / 0.1)² = 9` times less than at
 /// [`dp::RELAXED_SPEED_STEP_MPS`], on which the DP runs next only if the first one's time
@@ -114,25 +127,33 @@ fn relaxed_in_time(
 
 /// The first candidate of a cold start under a budget (and the last without one): the better
 /// of the accelerate–cruise–brake profile and the pulse-and-glide profiles on the
-/// problem's grid, unpolished, each within every constraint. The pulse-and-glide peak
-/// speeds are searched (regula falsi) only until they cover the distance to
-/// [`RAW_SEED_DISTANCE_TOL`], then moved onto it exactly
+/// problem's grid, unpolished, each within every constraint: first the 20 whose pulses
+/// fall within [`PULSE_WINDOWS`] of the trip and end on a long glide, then the 30 spread
+/// over all of it. The pulse-and-glide peak speeds are searched (regula falsi) only
+/// until they cover the distance to [`RAW_SEED_DISTANCE_TOL`], then moved onto it exactly
 /// ([`Problem::shifted_onto_distance`]); they are tried for a [`RAW_SHARE_DIVISOR`]th of
 /// the time left (`cut` set when it runs out first), and at least until one profile is
 /// in.
 ///
 /// Both bounds are for the polishes after it. Bisected to the same tolerance and tried
-/// until the deadline, the 30 seeds took 20–28 ms of a 30 ms budget at N = 300 (vehicle
-/// 1 / map loss-leaf / 350 m at 7 m/s), and the plan came out 3.75 % above the whole
-/// plan, where 5 SQP iterations (6 ms) after them reach it. Measured over both vehicles ×
-/// the 7 maps at 350 m, N = 300, and 3 maps at 2100 m, Δt = 0.5 s (N = 600), against the
-/// whole cold plan (one run each, reduced QP solver): under 30 ms, the 350 m plans were
-/// 0.00–9.43 % above it before (median 0.65 %) and 0.00–0.41 % after (median 0.06 %);
-/// under 50 ms, 0.00–1.73 % and 0.00–0.41 %. At 2100 m the budgets are still too short
-/// for the polish to leave the raw candidate's basin: on map type 2 +9.5 % (vehicle 1)
-/// and +10.0 % (vehicle 2) before and after under either budget; on types 5 and
-/// loss-leaf 0.00–30.7 % after, 1.5–35.2 % before (vehicle 2 / type 5 under 50 ms went
-/// from 24.2 to 26.1 %).
+/// until the deadline, the 30 whole-trip seeds took 20–28 ms of a 30 ms budget at
+/// N = 300 (vehicle 1 / map loss-leaf / 350 m at 7 m/s), and the plan came out 3.75 %
+/// above the whole plan, where 5 SQP iterations (6 ms) after them reach it. Measured over
+/// both vehicles × the 7 maps at 350 m, N = 300, and 3 maps at 2100 m, Δt = 0.5 s
+/// (N = 600), against the whole cold plan (one run each, reduced QP solver): under 30 ms,
+/// the 350 m plans were 0.00–9.43 % above it before (median 0.65 %) and 0.00–0.41 % after
+/// (median 0.06 %); under 50 ms, 0.00–1.73 % and 0.00–0.41 %.
+///
+/// At 2100 m the whole-trip seeds alone left budgeted plans in the basin of a few large
+/// pulses, 8–12 % above the whole plan on maps type 2–4. With the windowed seeds first
+/// (and the raw candidate's polish given half the time left instead of a quarter), over
+/// vehicles 1 and 2 × the 7 maps × 350, 700 and 2100 m (two runs of each, the binaries
+/// before and after in turn, against the whole plan after): under 50 ms at Δt = 0.5 s, 13
+/// of the 42 plans are more than 0.1 % above it against 19, 7 more than 1 % against 13,
+/// the worst 2.3 % against 11.7 %; under 30 ms at N = 300, 16 against 18, 8 against 10,
+/// the worst 5.9 % against 9.9 %. Polished last in an unbudgeted cold start they lowered
+/// 9 of the peer sweep's 120 plans by 0.13–2.1 % (Clarabel), each below the best any
+/// solver had found, and raised none.
 fn raw_candidate(
     problem: &Problem,
     deadline: Deadline,
@@ -152,17 +173,25 @@ fn raw_candidate(
         .filter(feasible)
         .map(|p| (model.evaluate(&p).total_j, p, Start::Fallback));
     let tol_m = RAW_SEED_DISTANCE_TOL * problem.distance_m();
-    let launches = std::iter::once(1.0).chain(SOFT_PULSE_ACCELS);
-    for (k, f) in PULSE_COUNTS
-        .iter()
-        .flat_map(|&k| launches.clone().map(move |f| (k, f)))
-    {
+    // The seeds that end on a long glide first: on long trips they are the better start
+    // and the whole-trip ones after them may not fit in the time.
+    let windowed = PULSE_WINDOWS.iter().flat_map(|&w| {
+        WINDOWED_PULSE_COUNTS
+            .iter()
+            .flat_map(move |&k| [1.0, SOFT_PULSE_ACCELS[0]].map(|f| (k, f, w)))
+    });
+    let whole = PULSE_COUNTS.iter().flat_map(|&k| {
+        std::iter::once(1.0)
+            .chain(SOFT_PULSE_ACCELS)
+            .map(move |f| (k, f, 1.0))
+    });
+    for (k, f, w) in windowed.chain(whole) {
         if raw.is_some() && share.passed(clock) {
             *cut = true;
             break;
         }
         let Some(p) = problem
-            .pulse_and_glide_within(k, f, tol_m)
+            .pulse_and_glide_within(k, f, w, tol_m)
             .and_then(|p| problem.shifted_onto_distance(&p))
             .filter(feasible)
         else {
@@ -488,19 +517,20 @@ impl Planner {
         self.polish_warm_until(problem, guess, None, start, deadline, cut, clock)
     }
 
-    /// Polishes `guess` with a quarter of what is left of `deadline` as the SQP's time
-    /// budget; `None` when nothing is left (or there is no deadline).
-    fn polish_quarter(
+    /// Polishes `guess` with what is left of `deadline` divided by `div` as the SQP's
+    /// time budget; `None` when nothing is left (or there is no deadline).
+    fn polish_share(
         &mut self,
         problem: &Problem,
         guess: &SpeedProfile,
         start: Start,
         deadline: Deadline,
         clock: &dyn Stopwatch,
+        div: u32,
     ) -> Option<Plan> {
         let share = deadline
             .left(clock)
-            .map(|left| left / 4)
+            .map(|left| left / div)
             .filter(|s| !s.is_zero())?;
         self.sqp.settings.time_budget = Some(share);
         Some(self.polish_with_clock(problem, guess, None, start, clock))
@@ -574,7 +604,7 @@ impl Planner {
             };
         // Under a budget, first the best unpolished profile ([`raw_candidate`]), as it is
         // (an SQP run with no time: the start point, evaluated), so that the plan never
-        // comes out empty; then that profile polished, with a quarter of the time left:
+        // comes out empty; then that profile polished, with half the time left:
         // the seed DPs and screens take most of a second at N = 300 before the first
         // full-grid polish, and without this a budget below that kept the unpolished
         // profile.
@@ -586,7 +616,7 @@ impl Planner {
             self.sqp.settings.time_budget = Some(Duration::ZERO);
             let plan = self.polish_with_clock(problem, &seed, None, start, clock);
             keep(problem, &mut best, plan, &mut iterations);
-            if let Some(plan) = self.polish_quarter(problem, &seed, start, deadline, clock) {
+            if let Some(plan) = self.polish_share(problem, &seed, start, deadline, clock, 2) {
                 keep(problem, &mut best, plan, &mut iterations);
             }
         }
@@ -601,7 +631,7 @@ impl Planner {
         if deadline.0.is_some() {
             for sol in relaxed_paths.clone() {
                 let Some(plan) =
-                    self.polish_quarter(problem, &sol.profile, Start::Dp, deadline, clock)
+                    self.polish_share(problem, &sol.profile, Start::Dp, deadline, clock, 4)
                 else {
                     *cut = true;
                     break;

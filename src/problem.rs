@@ -673,7 +673,7 @@ impl Problem {
     /// acceleration (471.9 kWs raw) polishes to 428.6 kWs, at 0.65 of it (407.4 kWs raw)
     /// to 405.7 kWs, the basin of IPOPT's 405.06 kWs.
     pub fn pulse_and_glide(&self, pulses: usize, accel_fraction: f64) -> Option<SpeedProfile> {
-        self.pulse_and_glide_within(pulses, accel_fraction, 0.0)
+        self.pulse_and_glide_within(pulses, accel_fraction, 1.0, 0.0)
     }
 
     /// [`Problem::pulse_and_glide`], the peak speed found to a distance tolerance: at
@@ -685,24 +685,33 @@ impl Problem {
     /// cold start (vehicle 1, 350 m at 7 m/s, N = 300) it took 6.7 profiles per seed
     /// against 18.6 by halving; at 2100 m, N = 600, 6.8 against 19.0 (vehicle 1) and
     /// 7.0 against 19.6 (vehicle 2).
+    ///
+    /// `pulse_window` is the fraction of the trip over which the pulses are spread: they
+    /// start at the times `i·w·T/pulses`, so below 1 the profile ends on one long glide
+    /// down to the braking (1: spread over the whole trip, as
+    /// [`Problem::pulse_and_glide`]). `None` also when `pulse_window` is not in (0, 1].
     pub(crate) fn pulse_and_glide_within(
         &self,
         pulses: usize,
         accel_fraction: f64,
+        pulse_window: f64,
         tol_m: f64,
     ) -> Option<SpeedProfile> {
-        if !(accel_fraction > 0.0 && accel_fraction <= 1.0) {
+        let in_unit = |f: f64| f > 0.0 && f <= 1.0;
+        if !(in_unit(accel_fraction) && in_unit(pulse_window)) {
             return None;
         }
         let (n, dt, x) = (self.n_steps, self.dt_s, self.distance_m());
         let pulses = pulses.max(1);
+        // Steps over which the pulses are spread (all of them at a window of 1).
+        let spread = ((pulse_window * n as f64).round() as usize).clamp(1, n);
         let at = |peak: f64| {
             let mut v = Vec::with_capacity(n + 1);
             v.push(self.v0_mps());
             let mut pulsing = self.v0_mps() < peak;
             let mut next = 1;
             for k in 0..n {
-                if next < pulses && k * pulses >= next * n {
+                if next < pulses && k * pulses >= next * spread {
                     pulsing = true;
                     next += 1;
                 }
@@ -1390,6 +1399,70 @@ mod tests {
         assert!(p.pulse_and_glide(2, 1.0).is_some());
     }
 
+    /// A seed whose pulses are spread over a window `w < 1` of the trip pulses the given
+    /// number of times, all of them starting before `w·T`, then glides (zero wheel force)
+    /// to the braking; at `w = 1` it is the whole-trip seed, and a window outside (0, 1]
+    /// is no seed.
+    #[test]
+    fn windowed_pulse_and_glide_seeds_end_on_one_long_glide() {
+        let (x, v, n) = (2100.0, 10.0, 300);
+        let p = problem("type1", Request::stop_to_stop(x, v).with_steps(n)).unwrap();
+        let model = p.energy_model();
+        let tol = 1e-6 * x;
+        for (pulses, w) in [(2, 0.5), (4, 0.5), (8, 0.7), (12, 0.7)] {
+            let case = format!("{pulses} pulses over {w} of the trip");
+            let seed = p
+                .pulse_and_glide_within(pulses, 1.0, w, tol)
+                .unwrap_or_else(|| panic!("{case}: no seed"));
+            assert!(
+                (seed.distance_m() - x).abs() <= tol,
+                "{case}: {}",
+                seed.distance_m()
+            );
+            within_limits(&p, &seed, 1e-9).unwrap_or_else(|e| panic!("{case}: {e}"));
+            let torques: Vec<f64> = seed
+                .speeds_mps
+                .windows(2)
+                .map(|s| model.kinematics(s[0], s[1], p.dt_s).torque)
+                .collect();
+            // Pulse starts: steps with torque after one without (the launch counts too).
+            let starts: Vec<usize> = (0..n)
+                .filter(|&k| torques[k] > 1e-6 && (k == 0 || torques[k - 1] <= 1e-6))
+                .collect();
+            assert_eq!(starts.len(), pulses, "{case}: pulses start at {starts:?}");
+            let window_end = (w * n as f64).round() as usize;
+            assert!(*starts.last().unwrap() < window_end, "{case}: {starts:?}");
+            // After the last pulse: a glide of at least the trip's last (1 − w), then only
+            // braking (no torque above zero).
+            let last_pulse_end = (starts[pulses - 1]..n)
+                .find(|&k| torques[k] <= 1e-6)
+                .unwrap();
+            let glide = (last_pulse_end..n)
+                .take_while(|&k| torques[k].abs() < 1e-6)
+                .count();
+            assert!(
+                glide as f64 >= (1.0 - w) * n as f64 * 0.9,
+                "{case}: final glide of {glide} steps"
+            );
+            assert!(
+                torques[last_pulse_end..].iter().all(|&t| t <= 1e-6),
+                "{case}"
+            );
+        }
+        let tol = 1e-6 * 210.0;
+        let p = problem("type2", Request::stop_to_stop(210.0, 7.0).with_steps(100)).unwrap();
+        for (k, f) in [(1, 1.0), (3, 0.65), (8, 1.0)] {
+            assert_eq!(
+                p.pulse_and_glide_within(k, f, 1.0, 0.0),
+                p.pulse_and_glide(k, f),
+                "{k} pulses at {f}"
+            );
+        }
+        for w in [0.0, -0.5, 1.5, f64::NAN] {
+            assert!(p.pulse_and_glide_within(2, 1.0, w, tol).is_none(), "{w}");
+        }
+    }
+
     /// The budgeted cold start's seeds (`tol_m > 0`, regula falsi) cover the distance to
     /// the tolerance, and are the halving's seeds up to it: the same speeds to 1e-4 m/s
     /// (measured: at most 6.2e-6), found or not for the same pulse counts and launches.
@@ -1408,7 +1481,7 @@ mod tests {
             {
                 let case = format!("{vehicle} {x} m, {k} pulses at {f}");
                 let exact = p.pulse_and_glide(k, f);
-                let within = p.pulse_and_glide_within(k, f, tol);
+                let within = p.pulse_and_glide_within(k, f, 1.0, tol);
                 assert_eq!(exact.is_some(), within.is_some(), "{case}");
                 let (Some(exact), Some(within)) = (exact, within) else {
                     continue;
