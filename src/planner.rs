@@ -528,12 +528,32 @@ impl Planner {
         clock: &dyn Stopwatch,
         div: u32,
     ) -> Option<Plan> {
+        // Not started when not even one iteration as long as the last one here would fit.
+        let estimate = self.sqp.iteration_estimate(problem).unwrap_or_default();
         let share = deadline
             .left(clock)
             .map(|left| left / div)
-            .filter(|s| !s.is_zero())?;
+            .filter(|s| !s.is_zero() && *s > estimate)?;
+        // A guess beyond the distance (a relaxed DP's path over it) scaled onto it in
+        // O(N) where that keeps it within the linear constraints: its projection, a QP,
+        // took 2–7 ms of a 50 ms budget at N = 420. (Scaling every speed by c ≤ 1 scales
+        // the distance and every acceleration by c, and keeps a start and end at rest.)
+        let linear_ok =
+            |p: &SpeedProfile| problem.constraint_violation(p).linear_max() <= LINEAR_TOL;
+        let scale = problem.distance_m() / guess.distance_m();
+        let moved = (guess.speeds_mps.len() == problem.n_steps + 1
+            && scale > 0.0
+            && scale <= 1.0
+            && !linear_ok(guess))
+        .then(|| {
+            SpeedProfile::new(
+                guess.dt_s,
+                guess.speeds_mps.iter().map(|v| v * scale).collect(),
+            )
+        })
+        .filter(linear_ok);
         self.sqp.settings.time_budget = Some(share);
-        Some(self.polish_with_clock(problem, guess, None, start, clock))
+        Some(self.polish_with_clock(problem, moved.as_ref().unwrap_or(guess), None, start, clock))
     }
 
     /// [`Planner::polish_until`] with multipliers.
@@ -972,7 +992,9 @@ impl Planner {
         clock: &dyn Stopwatch,
     ) -> Plan {
         // A guess already on the grid and within the linear constraints is used as it is
-        // (so a polish can only improve it); anything else is projected first.
+        // (so a polish can only improve it); anything else is projected first, on the
+        // polish's time budget (a projection at N = 420 takes 2–7 ms).
+        let t0 = clock.elapsed();
         let on_grid = guess.speeds_mps.len() == problem.n_steps + 1
             && (guess.dt_s - problem.dt_s).abs() <= 1e-12 * problem.dt_s;
         let linear_ok = on_grid && problem.constraint_violation(guess).linear_max() <= LINEAR_TOL;
@@ -983,6 +1005,9 @@ impl Planner {
                 .or_else(|| sqp::project(problem, &feasible_seed(problem)))
                 .unwrap_or_else(|| feasible_seed(problem))
         };
+        let budget = self.sqp.settings.time_budget;
+        self.sqp.settings.time_budget =
+            budget.map(|b| b.saturating_sub(clock.elapsed().saturating_sub(t0)));
         let result = self.sqp.solve(
             problem,
             &StartPoint {
@@ -991,6 +1016,7 @@ impl Planner {
             },
             clock,
         );
+        self.sqp.settings.time_budget = budget;
         Plan { result, start }
     }
 }

@@ -181,8 +181,9 @@ pub struct SqpSettings {
     pub qp_max_iter: u32,
     /// The solver of each QP.
     pub qp_solver: QpSolver,
-    /// Wall-time budget; checked between iterations with the injected stopwatch. The
-    /// planner's cold start ([`crate::planner::Planner::plan_with_clock`]) spends it on
+    /// Wall-time budget; checked between iterations with the injected stopwatch: a run
+    /// stops once it is spent, or when an iteration as long as the last one on the same
+    /// QP layout would end past it. The planner's cold start ([`crate::planner::Planner::plan_with_clock`]) spends it on
     /// the whole plan, its seeds and polishes together.
     pub time_budget: Option<Duration>,
 }
@@ -710,6 +711,9 @@ struct Workspace {
     p_nz: Vec<f64>,
     q: Vec<f64>,
     b: Vec<f64>,
+    /// How long the last timed iteration on this layout took (runs under a budget), the
+    /// estimate of the next one when a run starts.
+    last_iteration: Option<Duration>,
 }
 
 impl Linearization {
@@ -949,6 +953,18 @@ impl Sqp {
             known_optima: Vec::new(),
             workspace: None,
         }
+    }
+
+    /// How long the last iteration run under a time budget took on the workspace for
+    /// `n_steps` steps (and the transient penalty's window of `problem`), if one has: the
+    /// estimate of an iteration there, for a caller deciding whether a run is worth
+    /// starting.
+    pub fn iteration_estimate(&self, problem: &Problem) -> Option<Duration> {
+        let k_pen = penalty_window(problem);
+        self.workspace
+            .as_ref()
+            .filter(|ws| ws.layout.n == problem.n_steps && ws.layout.k_pen == k_pen)
+            .and_then(|ws| ws.last_iteration)
     }
 
     /// The node speeds `v` (of a plan of `problem`) as a known optimum, with their merit,
@@ -1360,6 +1376,7 @@ impl Sqp {
                     q,
                     solver: None,
                     reduced: None,
+                    last_iteration: None,
                     layout,
                 }
             }
@@ -1428,6 +1445,8 @@ impl Sqp {
         // mean fall per iteration between each two checkpoints so far.
         let mut checkpoint_before: Option<(usize, f64)> = None;
         let mut falls: Vec<f64> = Vec::new();
+        // When the iteration running started (under a budget).
+        let mut iteration_start: Option<Duration> = None;
         while iterations < self.settings.max_iter {
             if best_known.is_finite() && OUTCLASSED_CHECKPOINTS.contains(&iterations) {
                 let gap = phi - best_known;
@@ -1450,10 +1469,20 @@ impl Sqp {
                 checkpoint_before = Some((iterations, phi));
             }
             if let Some(budget) = self.settings.time_budget {
-                if clock.elapsed().saturating_sub(t_start) >= budget {
+                // Stop once the budget is spent, or when an iteration as long as the last
+                // one on this layout (in this run or one before) would end past it: a
+                // polish started with 2.7 ms left at N = 420 ran its first iteration (a
+                // cold QP of 18 interior-point iterations) for 6 ms.
+                let now = clock.elapsed();
+                if let Some(at) = iteration_start {
+                    ws.last_iteration = Some(now.saturating_sub(at));
+                }
+                let next = ws.last_iteration.unwrap_or_default();
+                if now.saturating_sub(t_start) + next >= budget {
                     status = SqpStatus::TimeBudget;
                     break;
                 }
+                iteration_start = Some(now);
             }
             if need_hessian {
                 self.hessian(problem, &v, &lin, &mult, conv, &mut ws);
@@ -2144,5 +2173,57 @@ mod workspace_tests {
         for (x, y) in fresh.iter().zip(&updated).take(n - 1) {
             assert!((x - y).abs() < 1e-3, "{x} vs {y}");
         }
+    }
+
+    /// A stopwatch that advances `step` at every reading: one reading per SQP iteration,
+    /// so each iteration lasts one step.
+    struct Ticks(std::cell::Cell<Duration>, Duration);
+
+    impl Stopwatch for Ticks {
+        fn elapsed(&self) -> Duration {
+            let t = self.0.get();
+            self.0.set(t + self.1);
+            t
+        }
+    }
+
+    /// An iteration starts only if one as long as the last one on the layout still fits:
+    /// under 2.5 ticks the second iteration (from tick 2 to 3) would end past the budget,
+    /// so one runs; a run after it on the same solver, under 1.5 ticks, knows an iteration
+    /// takes a tick and runs none, where a fresh solver runs one.
+    #[test]
+    fn a_budgeted_run_starts_no_iteration_that_would_end_past_it() {
+        let car = Vehicle::load("type1").unwrap();
+        let pt = Powertrain::load("type2", &car.motor).unwrap();
+        let p = Problem::new(car, pt, Request::stop_to_stop(200.0, 6.0).with_steps(40)).unwrap();
+        let start = StartPoint {
+            profile: project(&p, &p.accelerate_cruise_brake().unwrap()).unwrap(),
+            multipliers: None,
+        };
+        let tick = Duration::from_millis(10);
+        let budgeted = |ticks: f64| {
+            Sqp::new(SqpSettings {
+                time_budget: Some(tick.mul_f64(ticks)),
+                ..SqpSettings::default()
+            })
+        };
+        let clock = || Ticks(std::cell::Cell::new(Duration::ZERO), tick);
+        let mut sqp = budgeted(2.5);
+        let first = sqp.solve(&p, &start, &clock());
+        assert_eq!(first.status, SqpStatus::TimeBudget);
+        assert_eq!(first.iterations, 1);
+        sqp.settings.time_budget = Some(tick.mul_f64(1.5));
+        assert_eq!(sqp.iteration_estimate(&p), Some(tick));
+        let second = sqp.solve(&p, &start, &clock());
+        assert_eq!(
+            (second.status, second.iterations),
+            (SqpStatus::TimeBudget, 0)
+        );
+        let fresh = budgeted(1.5).solve(&p, &start, &clock());
+        assert_eq!((fresh.status, fresh.iterations), (SqpStatus::TimeBudget, 1));
+        // Without a budget the estimate is not kept.
+        let mut free = Sqp::new(SqpSettings::default());
+        let _ = free.solve(&p, &start, &clock());
+        assert_eq!(free.iteration_estimate(&p), None);
     }
 }
