@@ -183,8 +183,9 @@ pub struct SqpSettings {
     pub qp_solver: QpSolver,
     /// Wall-time budget; checked between iterations with the injected stopwatch: a run
     /// stops once it is spent, or when an iteration as long as the last one on the same
-    /// QP layout would end past it. The planner's cold start ([`crate::planner::Planner::plan_with_clock`]) spends it on
-    /// the whole plan, its seeds and polishes together.
+    /// QP layout would end past it. The planner's cold start
+    /// ([`crate::planner::Planner::plan_with_clock`]) spends it on the whole plan, its
+    /// seeds and polishes together.
     pub time_budget: Option<Duration>,
 }
 
