@@ -112,9 +112,9 @@ pub const DEFAULT_WARM_TIME_BUDGET_MS: f64 = 50.0;
 /// Default `first_plan_budget_ms`: a new segment's whole cold plan takes 0.28–1.0 s at
 /// 350 m, 0.62–3.0 s at 700 m and 1.6–7.2 s at 2100 m at the node's Δt = 0.5 s (reduced
 /// solver, vehicles 1 and 2 × the seven maps); cut at 50 ms, the first advice follows the
-/// stop at once (above the whole plan's energy by 0.00–0.45 % at 350 m, 0.00–2.9 % at
-/// 700 m, 0.00–11.7 % at 2100 m, median 1.2 %), and the whole plan replaces it at the next
-/// vehicle state.
+/// stop at once (above the whole plan's energy by 0.00–0.45 % at 350 m, 0.00–1.5 % at
+/// 700 m, 0.00–2.3 % at 2100 m, median 0.75 % there; `docs/optimizer.md`, *Seeds that
+/// end on a long glide*), and the whole plan replaces it at the next vehicle state.
 pub const DEFAULT_FIRST_PLAN_BUDGET_MS: f64 = 50.0;
 
 /// A time budget from a parameter in ms: none unless it is > 0 (NaN included).
