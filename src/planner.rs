@@ -209,6 +209,15 @@ fn raw_candidate(
 /// at most the time left divided by this (once one is in).
 const RAW_SHARE_DIVISOR: u32 = 4;
 
+/// A budgeted cold start polishes its raw candidate with the time left divided by this
+/// (*Seeds that end on a long glide* in `docs/optimizer.md`: half, where a quarter left
+/// the long-trip polishes short of their basin's optimum).
+const RAW_POLISH_DIVISOR: u32 = 2;
+
+/// A budgeted cold start polishes each path of the relaxed DP with the time left divided
+/// by this.
+const RELAXED_POLISH_DIVISOR: u32 = 4;
+
 /// Relative distance error to which a cold start searches the peak speed of its unpolished
 /// pulse-and-glide candidate before moving it onto the distance
 /// ([`Problem::shifted_onto_distance`]).
@@ -636,7 +645,9 @@ impl Planner {
             self.sqp.settings.time_budget = Some(Duration::ZERO);
             let plan = self.polish_with_clock(problem, &seed, None, start, clock);
             keep(problem, &mut best, plan, &mut iterations);
-            if let Some(plan) = self.polish_share(problem, &seed, start, deadline, clock, 2) {
+            if let Some(plan) =
+                self.polish_share(problem, &seed, start, deadline, clock, RAW_POLISH_DIVISOR)
+            {
                 keep(problem, &mut best, plan, &mut iterations);
             }
         }
@@ -650,9 +661,14 @@ impl Planner {
             .flat_map(|r| std::iter::once(&r.over).chain(&r.under));
         if deadline.0.is_some() {
             for sol in relaxed_paths.clone() {
-                let Some(plan) =
-                    self.polish_share(problem, &sol.profile, Start::Dp, deadline, clock, 4)
-                else {
+                let Some(plan) = self.polish_share(
+                    problem,
+                    &sol.profile,
+                    Start::Dp,
+                    deadline,
+                    clock,
+                    RELAXED_POLISH_DIVISOR,
+                ) else {
                     *cut = true;
                     break;
                 };
