@@ -281,39 +281,16 @@ pub fn solve_with_until(
         let (wlo, whi) = window[k];
         values.resize(slot(k) + stride, BIG);
         let (head, tail) = values.split_at_mut(slot(k));
-        let next = &head[slot(k + 1)..];
-        let cur = &mut tail[..stride];
-        for i in 0..=cap[k].min(n_v) {
-            for &(j, cost, dist) in &table[i] {
-                if j > cap[k + 1] {
-                    continue;
-                }
-                let vf = &next[j * n_x..(j + 1) * n_x];
-                // x_jx + dist falls between nodes jx + o and jx + o + 1 at fraction f.
-                let u = dist / dx;
-                let o = u.floor() as usize;
-                let f = u - o as f64;
-                let row = &mut cur[i * n_x..(i + 1) * n_x];
-                let end = n_x.saturating_sub(o + 1).min(whi);
-                // A select rather than a conditional store, so that the loop vectorizes
-                // (a minimum with unconditional stores).
-                if wlo < end {
-                    let (lo_v, hi_v) = (&vf[wlo + o..end + o], &vf[wlo + o + 1..end + o + 1]);
-                    for ((r, &a), &b) in row[wlo..end].iter_mut().zip(lo_v).zip(hi_v) {
-                        let val = cost + a * (1.0 - f) + b * f;
-                        *r = if val < *r { val } else { *r };
-                    }
-                }
-                // Landing exactly on the last node (f ≈ 0) is allowed too.
-                if o < n_x && f < 1e-9 {
-                    let jx = n_x - 1 - o;
-                    let val = cost + vf[n_x - 1];
-                    if val < row[jx] {
-                        row[jx] = val;
-                    }
-                }
-            }
-        }
+        let stage = Stage {
+            next: &head[slot(k + 1)..],
+            table: &table,
+            rows: cap[k].min(n_v) + 1,
+            cap_next: cap[k + 1],
+            n_x,
+            dx,
+            window: (wlo, whi),
+        };
+        stage.relax(&mut tail[..stride]);
     }
 
     // Forward rollout with the continuous distance.
@@ -355,6 +332,91 @@ pub fn solve_with_until(
         profile,
         energy_j,
     })
+}
+
+/// One backward stage of [`solve_with_until`]: the values of stage `k + 1` (`next`,
+/// `n_x` nodes per speed) and what `V_k` needs of them.
+struct Stage<'a> {
+    next: &'a [f64],
+    /// Transitions `(j, cost, distance)` from each speed.
+    table: &'a [Vec<(usize, f64, f64)>],
+    /// Speeds of stage `k` below the reachability cap.
+    rows: usize,
+    /// The reachability cap of stage `k + 1`.
+    cap_next: usize,
+    n_x: usize,
+    dx: f64,
+    /// The distance nodes of stage `k` computed, `lo..hi`.
+    window: (usize, usize),
+}
+
+impl Stage<'_> {
+    /// `V_k(v_i, x) = min_j [E(v_i, v_j) + V_{k+1}(v_j, x + d(v_i, v_j))]` into `cur`
+    /// (`BIG` on entry), `V_{k+1}` linearly interpolated between its nodes. The DPs'
+    /// time is spent here (the seed DPs of a cold start, tens of milliseconds): on
+    /// x86-64 with AVX2 it runs compiled for AVX2, four values per instruction instead of
+    /// SSE2's two; each value is the same sum and the same minimum either way.
+    fn relax(&self, cur: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F, checked just above.
+            return unsafe { self.relax_avx512(cur) };
+        }
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            return unsafe { self.relax_avx2(cur) };
+        }
+        self.relax_portable(cur);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn relax_avx2(&self, cur: &mut [f64]) {
+        self.relax_portable(cur);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn relax_avx512(&self, cur: &mut [f64]) {
+        self.relax_portable(cur);
+    }
+
+    #[inline(always)]
+    fn relax_portable(&self, cur: &mut [f64]) {
+        let (n_x, dx, (wlo, whi)) = (self.n_x, self.dx, self.window);
+        for (i, options) in self.table.iter().enumerate().take(self.rows) {
+            for &(j, cost, dist) in options {
+                if j > self.cap_next {
+                    continue;
+                }
+                let vf = &self.next[j * n_x..(j + 1) * n_x];
+                // x_jx + dist falls between nodes jx + o and jx + o + 1 at fraction f.
+                let u = dist / dx;
+                let o = u.floor() as usize;
+                let f = u - o as f64;
+                let row = &mut cur[i * n_x..(i + 1) * n_x];
+                let end = n_x.saturating_sub(o + 1).min(whi);
+                // A select rather than a conditional store, so that the loop vectorizes
+                // (a minimum with unconditional stores).
+                if wlo < end {
+                    let (lo_v, hi_v) = (&vf[wlo + o..end + o], &vf[wlo + o + 1..end + o + 1]);
+                    for ((r, &a), &b) in row[wlo..end].iter_mut().zip(lo_v).zip(hi_v) {
+                        let val = cost + a * (1.0 - f) + b * f;
+                        *r = if val < *r { val } else { *r };
+                    }
+                }
+                // Landing exactly on the last node (f ≈ 0) is allowed too.
+                if o < n_x && f < 1e-9 {
+                    let jx = n_x - 1 - o;
+                    let val = cost + vf[n_x - 1];
+                    if val < row[jx] {
+                        row[jx] = val;
+                    }
+                }
+            }
+        }
+    }
 }
 
 /// A solution of the relaxed DP ([`solve_relaxed`]): the grid paths on either side of the
@@ -921,6 +983,64 @@ mod tests {
         let car = Vehicle::load("type1").unwrap();
         let pt = Powertrain::load(map, &car.motor).unwrap();
         Problem::new(car, pt, Request::stop_to_stop(x, v).with_steps(n)).unwrap()
+    }
+
+    /// The backward stage compiled for the CPU's vector extensions (AVX2, AVX-512)
+    /// gives the same bits as the portable build, on a stage with unreachable values,
+    /// landings on the last node and windows that cut the rows.
+    #[test]
+    fn a_stage_relaxed_with_the_cpus_vector_extensions_gives_the_portable_bits() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut written = 0;
+        for case in 0..40 {
+            let (n_v, n_x) = (rng.random_range(2..30), rng.random_range(3..140));
+            let dx = rng.random_range(0.5..4.0);
+            let next: Vec<f64> = (0..(n_v + 1) * n_x)
+                .map(|_| {
+                    if rng.random_range(0.0..1.0) < 0.1 {
+                        BIG
+                    } else {
+                        rng.random_range(0.0..5e5)
+                    }
+                })
+                .collect();
+            let table: Vec<Vec<(usize, f64, f64)>> = (0..=n_v)
+                .map(|_| {
+                    (0..rng.random_range(0..12))
+                        .map(|_| {
+                            let j = rng.random_range(0..=n_v);
+                            // Every fourth lands on whole nodes.
+                            let dist = if rng.random_range(0..4) == 0 {
+                                rng.random_range(0..n_x) as f64 * dx
+                            } else {
+                                rng.random_range(0.0..n_x as f64 * dx)
+                            };
+                            (j, rng.random_range(-1e3..1e5), dist)
+                        })
+                        .collect()
+                })
+                .collect();
+            let lo = rng.random_range(0..n_x);
+            let stage = Stage {
+                next: &next,
+                table: &table,
+                rows: rng.random_range(1..=n_v + 1),
+                cap_next: rng.random_range(0..=n_v),
+                n_x,
+                dx,
+                window: (lo, rng.random_range(lo..=n_x)),
+            };
+            let mut dispatched = vec![BIG; (n_v + 1) * n_x];
+            let mut portable = dispatched.clone();
+            stage.relax(&mut dispatched);
+            stage.relax_portable(&mut portable);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&dispatched), bits(&portable), "case {case}");
+            written += portable.iter().filter(|&&v| v < BIG).count();
+        }
+        // The cases compare real minima, not untouched rows.
+        assert!(written > 1000, "{written} values written");
     }
 
     fn problem(x: f64, v: f64, n: usize) -> Problem {
