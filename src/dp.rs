@@ -756,6 +756,33 @@ pub fn solve_binned(
     bins: usize,
     lambda_j_per_m: f64,
 ) -> Option<BinnedSolution> {
+    solve_binned_from(problem, speed_step_mps, bins, lambda_j_per_m, 0)
+}
+
+/// [`solve_binned`] with its first `doublings` rounds skipped: the search starts at the
+/// slack they would have reached. Any bound at or above the least one that finds a path
+/// returns the same path (below), so the result is [`solve_binned`]'s; starting late only
+/// costs time when an earlier round would have found it. The failed rounds took 40–60 %
+/// of a binned DP's time at 2100 m (vehicle 1, maps type 2 and 5, Δt = 0.5 s: 2–3 of
+/// 3–4 rounds), and the planner runs Δb = X/50 and then X/100 at the same multiplier,
+/// the second from the first one's [`BinnedSolution::doublings`].
+///
+/// Why a larger bound changes nothing: a state is dropped when its Lagrangian plus the
+/// relaxed cost to go exceeds the bound, and the cost to go is a lower bound along every
+/// transition, so a label that only the larger bound keeps has `L` above the smaller
+/// bound's limit in its state, as have all its successors; it loses every state to a
+/// label the smaller bound keeps, and every path it ends is above the smaller bound's
+/// optimum.
+pub fn solve_binned_from(
+    problem: &Problem,
+    speed_step_mps: f64,
+    bins: usize,
+    lambda_j_per_m: f64,
+    doublings: usize,
+) -> Option<BinnedSolution> {
+    if doublings >= BINNED_MAX_ROUNDS {
+        return None;
+    }
     let lattice = Lattice::new(problem, speed_step_mps);
     if lattice.n * lattice.width() * (bins.max(1) + 1) > BINNED_MAX_STATES {
         return None;
@@ -767,7 +794,8 @@ pub fn solve_binned(
         return None;
     }
     let grid = BinnedGrid::new(problem, &lattice, bins);
-    let mut slack = (BINNED_SLACK * lambda_j_per_m.abs() * lattice.x_total).max(1.0);
+    let mut slack = (BINNED_SLACK * lambda_j_per_m.abs() * lattice.x_total).max(1.0)
+        * 2f64.powi(doublings as i32);
     let mut rounds = 0;
     loop {
         rounds += 1;
@@ -780,9 +808,10 @@ pub fn solve_binned(
                 solution: lattice.solution(path),
                 lagrangian_gap_j: l - floor,
                 rounds,
+                doublings: doublings + rounds - 1,
             });
         }
-        if rounds >= BINNED_MAX_ROUNDS {
+        if doublings + rounds >= BINNED_MAX_ROUNDS {
             return None;
         }
         slack *= 2.0;
@@ -969,6 +998,9 @@ pub struct BinnedSolution {
     pub lagrangian_gap_j: f64,
     /// Forward passes run (each with twice the slack of the last).
     pub rounds: usize,
+    /// Doublings of the first slack at the round that found the path (the round of
+    /// [`solve_binned`], counted from 0; its `rounds − 1`).
+    pub doublings: usize,
 }
 
 #[cfg(test)]
@@ -1217,6 +1249,37 @@ mod tests {
     /// The pruning by the relaxed cost to go never makes the binned DP's answer worse:
     /// on a 2100 m problem where no path survives the first round's slack (so the slack
     /// doubles), its Lagrangian is at most that of the search that keeps every state.
+    #[test]
+    fn binned_dp_started_at_a_larger_slack_returns_the_same_path() {
+        let p = problem(2100.0, 10.0, 100);
+        let relaxed = solve_relaxed(&p, RELAXED_SPEED_STEP_MPS).expect("a path");
+        let lambda = relaxed.multiplier_j_per_m;
+        for bins in [50, 100] {
+            let from_start =
+                solve_binned(&p, RELAXED_SPEED_STEP_MPS, bins, lambda).expect("a path");
+            assert_eq!(from_start.doublings, from_start.rounds - 1);
+            // The case needs rounds to skip.
+            assert!(
+                from_start.doublings >= 1,
+                "{bins} bins: {}",
+                from_start.doublings
+            );
+            for skip in 1..=from_start.doublings + 2 {
+                let late = solve_binned_from(&p, RELAXED_SPEED_STEP_MPS, bins, lambda, skip)
+                    .expect("a path");
+                assert_eq!(
+                    late.solution.profile, from_start.solution.profile,
+                    "{bins} bins, skip {skip}"
+                );
+                assert_eq!(late.doublings, skip.max(from_start.doublings));
+                assert_eq!(late.rounds, from_start.doublings.saturating_sub(skip) + 1);
+            }
+        }
+        assert!(
+            solve_binned_from(&p, RELAXED_SPEED_STEP_MPS, 50, lambda, BINNED_MAX_ROUNDS).is_none()
+        );
+    }
+
     #[test]
     fn binned_dp_pruning_keeps_the_unpruned_answer() {
         let p = problem(2100.0, 10.0, 100);

@@ -783,15 +783,22 @@ impl Planner {
         // At the relaxed DP's multiplier, the DPs over speed × distance in coarse bins
         // ([`dp::solve_binned`], [`BINNED_BINS`]), whose paths end within a bin of the
         // distance the relaxation jumps over (left out under a budget: 8–550 ms each).
+        // Each bin count's search starts at the slack at which the one before found its
+        // path ([`dp::solve_binned_from`]: the same path, without the rounds that fail).
         let binned: Vec<dp::DpSolution> = match (&relaxed, deadline.0) {
-            (Some(r), None) => BINNED_BINS
-                .iter()
-                .filter_map(|&bins| {
-                    let lambda = r.multiplier_j_per_m;
-                    dp::solve_binned(problem, dp::RELAXED_SPEED_STEP_MPS, bins, lambda)
-                })
-                .map(|b| b.solution)
-                .collect(),
+            (Some(r), None) => {
+                let lambda = r.multiplier_j_per_m;
+                let mut doublings = 0;
+                BINNED_BINS
+                    .iter()
+                    .filter_map(|&bins| {
+                        let step = dp::RELAXED_SPEED_STEP_MPS;
+                        let b = dp::solve_binned_from(problem, step, bins, lambda, doublings)?;
+                        doublings = b.doublings;
+                        Some(b.solution)
+                    })
+                    .collect()
+            }
             _ => Vec::new(),
         };
         // (DP path, Hessian augmentation, polished on a fresh QP workspace)
