@@ -861,13 +861,26 @@ impl Planner {
         // continuation from the (now lower) unpenalized optimum in `plan_with_clock`.
         // Weighting every polish this way instead left 2 of the 120 problems above
         // 0.1 % with Clarabel.
+        //
+        // The second polish is skipped when the first of the same path stopped as
+        // [`SqpStatus::Outclassed`] (projected to end more than 1 % above the best plan so
+        // far): on the peer sweep's 120 problems no such second polish had been needed —
+        // every plan came out the same without them (119 to the last digit with Clarabel,
+        // the 120th 1.5·10⁻⁸ lower; 120 with the reduced solver; 56 at the advisor's
+        // Δt = 0.5 s), for 3.2 % fewer SQP iterations (Clarabel 99 462 → 96 276).
         let polishes = passes.into_iter().flat_map(|(sol, pass, fresh)| {
             let own = pass.then_some((sol, pass, KinkWeight::OwnStep, true));
             std::iter::once((sol, pass, KinkWeight::AllSteps, fresh)).chain(own)
         });
         let mut polished_fresh: Vec<(&[f64], bool, KinkWeight)> = Vec::new();
+        // Whether the polish just before stopped as outclassed (a second polish, with
+        // its own-step weight, always follows the first of its path).
+        let mut twin_outclassed = false;
         for (sol, pass, kink_weight, fresh) in polishes {
             let Some(sol) = sol else { continue };
+            if std::mem::take(&mut twin_outclassed) && kink_weight == KinkWeight::OwnStep {
+                continue;
+            }
             if fresh {
                 let start = (sol.profile.speeds_mps.as_slice(), pass, kink_weight);
                 if polished_fresh.contains(&start) {
@@ -892,6 +905,7 @@ impl Planner {
                 planner.polish_until(problem, &sol.profile, Start::Dp, deadline, cut, clock)
             {
                 planner.note_known(problem, &direct, &mut known);
+                twin_outclassed = direct.result.status == SqpStatus::Outclassed;
                 keep(problem, &mut best, direct, &mut iterations);
             }
         }
