@@ -354,8 +354,9 @@ impl Stage<'_> {
     /// `V_k(v_i, x) = min_j [E(v_i, v_j) + V_{k+1}(v_j, x + d(v_i, v_j))]` into `cur`
     /// (`BIG` on entry), `V_{k+1}` linearly interpolated between its nodes. The DPs'
     /// time is spent here (the seed DPs of a cold start, tens of milliseconds): on
-    /// x86-64 with AVX2 it runs compiled for AVX2, four values per instruction instead of
-    /// SSE2's two; each value is the same sum and the same minimum either way.
+    /// x86-64 it runs compiled for AVX-512 or AVX2 where the CPU has them (eight or four
+    /// values per instruction instead of SSE2's two); each value is the same sum and the
+    /// same minimum either way.
     fn relax(&self, cur: &mut [f64]) {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx512f") {
@@ -1246,9 +1247,8 @@ mod tests {
         assert_eq!(found.profile.speeds_mps[6], 0.0);
     }
 
-    /// The pruning by the relaxed cost to go never makes the binned DP's answer worse:
-    /// on a 2100 m problem where no path survives the first round's slack (so the slack
-    /// doubles), its Lagrangian is at most that of the search that keeps every state.
+    /// The binned DP started with some of its rounds skipped returns the same path as
+    /// from the first round, whichever round it starts at, and runs the rounds left.
     #[test]
     fn binned_dp_started_at_a_larger_slack_returns_the_same_path() {
         let p = problem(2100.0, 10.0, 100);
@@ -1280,6 +1280,9 @@ mod tests {
         );
     }
 
+    /// The pruning by the relaxed cost to go never makes the binned DP's answer worse:
+    /// on a 2100 m problem where no path survives the first round's slack (so the slack
+    /// doubles), its Lagrangian is at most that of the search that keeps every state.
     #[test]
     fn binned_dp_pruning_keeps_the_unpruned_answer() {
         let p = problem(2100.0, 10.0, 100);
