@@ -42,6 +42,22 @@ fn seed_settings(problem: &Problem, grid: (f64, f64, f64, usize)) -> DpSettings 
 /// over [`dp::BINNED_MAX_STATES`] (long trips on fine grids) go without them.
 pub const BINNED_BINS: [usize; 2] = [50, 100];
 
+/// Step of the grid on which an unbudgeted cold start solves and polishes its direct DP
+/// candidates other than the per-step DP when the problem's grid is much finer
+/// ([`direct_grid_steps`]), s: the advisor's default Δt, on which the study's cells and
+/// the advisor's plans are solved (*The direct candidates on the advisor's grid* in
+/// `docs/optimizer.md`).
+pub const DIRECT_STEP_S: f64 = 0.5;
+
+/// The number of steps of the grid of [`DIRECT_STEP_S`] for `problem` (its duration over
+/// that step, rounded), where the problem has at least 1.5 times as many and the grid at
+/// least 10; `None` elsewhere, and the direct candidates are polished on the problem's
+/// own grid.
+pub fn direct_grid_steps(problem: &Problem) -> Option<usize> {
+    let m = (problem.duration_s() / DIRECT_STEP_S).round() as usize;
+    (m >= 10 && 2 * problem.n_steps >= 3 * m).then_some(m)
+}
+
 /// Pulse counts of the cold start's pulse-and-glide seeds ([`Problem::pulse_and_glide`]).
 pub const PULSE_COUNTS: [usize; 10] = [1, 2, 3, 4, 5, 6, 8, 10, 12, 16];
 
@@ -439,6 +455,9 @@ impl Planner {
     /// ([`dp::solve_relaxed`]) and the paths of the binned DPs at its multiplier
     /// ([`dp::solve_binned`], [`BINNED_BINS`]) polished there directly, and last the best
     /// unpolished profile on the problem's grid (as a budgeted start's first); the best is kept.
+    /// On a grid much finer than [`DIRECT_STEP_S`] ([`direct_grid_steps`]) the DP paths
+    /// but the per-step one are solved and polished on the grid of that step instead, and
+    /// the best of those polishes is resampled and polished on the problem's grid.
     pub fn plan(&mut self, problem: &Problem) -> Plan {
         self.plan_with_clock(problem, &NoClock)
     }
@@ -655,7 +674,21 @@ impl Planner {
         // ([`dp::solve_relaxed`]; below, with the other direct candidates): under a
         // budget they come next, each polished with a quarter of the time left, as they
         // take milliseconds to find and often seed the best basin.
-        let relaxed = relaxed_in_time(problem, deadline, cut, clock);
+        // Without a budget, on a grid much finer than the advisor's, the direct DP
+        // candidates below but the per-step DP are solved and polished on the grid of
+        // [`DIRECT_STEP_S`] ([`direct_grid_steps`]), and so is this DP.
+        let direct_grid = deadline
+            .0
+            .is_none()
+            .then(|| direct_grid_steps(problem))
+            .flatten()
+            .and_then(|m| {
+                let mut req = problem.request.clone();
+                req.grid = Grid::Steps(m);
+                Problem::new(problem.vehicle.clone(), problem.powertrain.clone(), req).ok()
+            });
+        let dprob = direct_grid.as_ref().unwrap_or(problem);
+        let relaxed = relaxed_in_time(dprob, deadline, cut, clock);
         let relaxed_paths = relaxed
             .iter()
             .flat_map(|r| std::iter::once(&r.over).chain(&r.under));
@@ -765,21 +798,32 @@ impl Planner {
         // never needed there. At N = 100 (1.4–2.3 steps per coarse stage) it was not
         // better and lost 0.7 % on vehicle 1 / map type 5 / 210 m, so there the coarse
         // path keeps both passes.
-        let mut dp_in_time = |settings: &DpSettings| {
+        //
+        // On the grid of [`DIRECT_STEP_S`] (when [`direct_grid_steps`] gives one) the
+        // DP paths but the per-step one are polished, and the best of them is resampled
+        // onto the problem's grid and polished there; the per-step DP, one stage per
+        // step of the problem, stays on the problem's grid. Its basin is one the coarser
+        // grid does not see: on vehicle 2 / map type 5 / 700 m at 7 m/s, N = 300, the
+        // per-step path polished to 262.37 kWs on the problem's grid, while the best
+        // polish on the 0.5 s grid, 262.03 kWs there, resampled and polished on the
+        // problem's grid ended at 265.26 (a hard launch on coarse steps is a different
+        // quadrature of the same drive: that plan evaluates to 263.08 kWs on 150 steps
+        // and 269.05 on 300). See *The direct candidates on the advisor's grid* in
+        // `docs/optimizer.md`.
+        let mut dp_in_time = |p: &Problem, settings: &DpSettings| {
             (!deadline.skips(clock, cut))
                 .then(|| {
                     let stop = &mut || deadline.passed(clock);
-                    dp::solve_with_until(problem, settings, &mut self.dp, stop)
+                    dp::solve_with_until(p, settings, &mut self.dp, stop)
                 })
                 .flatten()
         };
-        let coarse_dp = DpSettings::coarse(problem);
-        let coarse_sol = dp_in_time(&coarse_dp);
+        let coarse_sol = dp_in_time(dprob, &DpSettings::coarse(dprob));
         let augment = self.sqp.settings.hessian_augment;
-        let per_step_sol = (augment && 3 * coarse_dp.stages <= problem.n_steps)
-            .then(|| dp_in_time(&DpSettings::per_step(problem)))
+        let per_step_sol = (augment && 3 * DpSettings::coarse(problem).stages <= problem.n_steps)
+            .then(|| dp_in_time(problem, &DpSettings::per_step(problem)))
             .flatten();
-        let glide_sol = DpSettings::glide_resolving(problem).and_then(|s| dp_in_time(&s));
+        let glide_sol = DpSettings::glide_resolving(dprob).and_then(|s| dp_in_time(dprob, &s));
         // At the relaxed DP's multiplier, the DPs over speed × distance in coarse bins
         // ([`dp::solve_binned`], [`BINNED_BINS`]), whose paths end within a bin of the
         // distance the relaxation jumps over (left out under a budget: 8–550 ms each).
@@ -793,7 +837,7 @@ impl Planner {
                     .iter()
                     .filter_map(|&bins| {
                         let step = dp::RELAXED_SPEED_STEP_MPS;
-                        let b = dp::solve_binned_from(problem, step, bins, lambda, doublings)?;
+                        let b = dp::solve_binned_from(dprob, step, bins, lambda, doublings)?;
                         doublings = b.doublings;
                         Some(b.solution)
                     })
@@ -801,16 +845,19 @@ impl Planner {
             }
             _ => Vec::new(),
         };
-        // (DP path, Hessian augmentation, polished on a fresh QP workspace)
+        // (DP path, Hessian augmentation, polished on a fresh QP workspace, on the
+        // problem's grid whatever `dprob` is)
         let mut passes = Vec::with_capacity(5 + binned.len());
         if augment {
-            passes.push((per_step_sol.as_ref().or(coarse_sol.as_ref()), true, false));
+            let on_problem = per_step_sol.is_some();
+            let sol = per_step_sol.as_ref().or(coarse_sol.as_ref());
+            passes.push((sol, true, false, on_problem));
         }
-        passes.push((coarse_sol.as_ref(), false, false));
+        passes.push((coarse_sol.as_ref(), false, false, false));
         // And a per-step DP on a speed grid fine enough for a glide, where the steps are
         // long ([`DpSettings::glide_resolving`]: the peer sweep's misses at N = 100),
         // polished with the Hessian's augmentation as configured.
-        passes.push((glide_sol.as_ref(), augment, false));
+        passes.push((glide_sol.as_ref(), augment, false, false));
         // And the two paths that bracket the distance in the DP with the distance
         // relaxed by a multiplier ([`dp::solve_relaxed`]: one stage per step, Δv =
         // 0.1 m/s, 12–13 backward passes in 20–60 ms at N = 300). On the 120 problems of
@@ -837,8 +884,8 @@ impl Planner {
         // raised two (0.15 %, 0.27 %) and lowered two. Which basin a polish ends in is a
         // matter of the QP's rounding here, and the choice is measured, not derived.
         if deadline.0.is_none() {
-            passes.extend(relaxed_paths.map(|sol| (Some(sol), augment, true)));
-            passes.extend(binned.iter().map(|sol| (Some(sol), augment, true)));
+            passes.extend(relaxed_paths.map(|sol| (Some(sol), augment, true, false)));
+            passes.extend(binned.iter().map(|sol| (Some(sol), augment, true, false)));
         }
         // A polish on a fresh workspace depends on nothing but its start and settings, so
         // a path equal to one already polished that way would end where it ended: the
@@ -868,15 +915,20 @@ impl Planner {
         // every plan came out the same without them (119 to the last digit with Clarabel,
         // the 120th 1.5·10⁻⁸ lower; 120 with the reduced solver; 56 at the advisor's
         // Δt = 0.5 s), for 3.2 % fewer SQP iterations (Clarabel 99 462 → 96 276).
-        let polishes = passes.into_iter().flat_map(|(sol, pass, fresh)| {
-            let own = pass.then_some((sol, pass, KinkWeight::OwnStep, true));
-            std::iter::once((sol, pass, KinkWeight::AllSteps, fresh)).chain(own)
+        let polishes = passes.into_iter().flat_map(|(sol, pass, fresh, fine)| {
+            let own = pass.then_some((sol, pass, KinkWeight::OwnStep, true, fine));
+            std::iter::once((sol, pass, KinkWeight::AllSteps, fresh, fine)).chain(own)
         });
         let mut polished_fresh: Vec<(&[f64], bool, KinkWeight)> = Vec::new();
         // Whether the polish just before stopped as outclassed (a second polish, with
         // its own-step weight, always follows the first of its path).
         let mut twin_outclassed = false;
-        for (sol, pass, kink_weight, fresh) in polishes {
+        // The optima, best plan and iterations of the polishes on `dprob` when it is not
+        // the problem.
+        let mut d_known: Vec<KnownOptimum> = Vec::new();
+        let mut d_best: Option<Plan> = None;
+        let mut d_iterations = (0, 0);
+        for (sol, pass, kink_weight, fresh, fine) in polishes {
             let Some(sol) = sol else { continue };
             if std::mem::take(&mut twin_outclassed) && kink_weight == KinkWeight::OwnStep {
                 continue;
@@ -900,16 +952,34 @@ impl Planner {
                 self.sqp.settings.hessian_augment = pass;
                 &mut *self
             };
-            planner.sqp.known_optima.clone_from(&known);
+            let (on, known, best, iterations) = if fine || direct_grid.is_none() {
+                (problem, &mut known, &mut best, &mut iterations)
+            } else {
+                (dprob, &mut d_known, &mut d_best, &mut d_iterations)
+            };
+            planner.sqp.known_optima.clone_from(known);
             if let Some(direct) =
-                planner.polish_until(problem, &sol.profile, Start::Dp, deadline, cut, clock)
+                planner.polish_until(on, &sol.profile, Start::Dp, deadline, cut, clock)
             {
-                planner.note_known(problem, &direct, &mut known);
+                planner.note_known(on, &direct, known);
                 twin_outclassed = direct.result.status == SqpStatus::Outclassed;
-                keep(problem, &mut best, direct, &mut iterations);
+                keep(on, best, direct, iterations);
             }
         }
         self.sqp.settings.hessian_augment = augment;
+        iterations.0 += d_iterations.0;
+        iterations.1 += d_iterations.1;
+        // The best polish on the grid of [`DIRECT_STEP_S`], resampled onto the problem's
+        // grid (and projected onto its linear constraints) and polished there.
+        if let Some(d) = d_best {
+            let guess = d.result.profile.resample(problem.n_steps);
+            let mut own = Planner::new(self.sqp.settings.clone());
+            own.sqp.known_optima.clone_from(&known);
+            if let Some(plan) = own.polish_until(problem, &guess, Start::Dp, deadline, cut, clock) {
+                own.note_known(problem, &plan, &mut known);
+                keep(problem, &mut best, plan, &mut iterations);
+            }
+        }
         // And the pulse-and-glide seed of least energy on the problem's grid, where its
         // pulses and glides are exact rather than resampled.
         let in_time = !deadline.skips(clock, cut);
@@ -1055,5 +1125,36 @@ impl Planner {
         );
         self.sqp.settings.time_budget = budget;
         Plan { result, start }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::Powertrain;
+    use crate::problem::Request;
+    use crate::Vehicle;
+
+    fn trip(distance_m: f64, avg_speed_mps: f64, n: usize) -> Problem {
+        let car = Vehicle::load("type1").unwrap();
+        let pt = Powertrain::load("type2", &car.motor).unwrap();
+        let req = Request::stop_to_stop(distance_m, avg_speed_mps).with_steps(n);
+        Problem::new(car, pt, req).unwrap()
+    }
+
+    /// The direct candidates move to the 0.5 s grid only where the problem's grid is at
+    /// least 1.5 times finer: 350 m at 7 m/s lasts 50 s, 100 steps of 0.5 s.
+    #[test]
+    fn the_direct_grid_is_the_advisors_step_on_much_finer_grids_only() {
+        assert_eq!(direct_grid_steps(&trip(350.0, 7.0, 300)), Some(100));
+        assert_eq!(direct_grid_steps(&trip(350.0, 7.0, 150)), Some(100));
+        assert_eq!(direct_grid_steps(&trip(350.0, 7.0, 149)), None);
+        assert_eq!(direct_grid_steps(&trip(350.0, 7.0, 100)), None);
+        // 210 m lasts 30 s: 60 steps of 0.5 s against 100 of 0.3 s.
+        assert_eq!(direct_grid_steps(&trip(210.0, 7.0, 100)), Some(60));
+        // 2100 m at 7 m/s on 300 steps of 1 s: coarser than 0.5 s already.
+        assert_eq!(direct_grid_steps(&trip(2100.0, 7.0, 300)), None);
+        // A trip of under 5 s has no grid of 10 steps of 0.5 s (8 m at 2 m/s: 4 s).
+        assert_eq!(direct_grid_steps(&trip(8.0, 2.0, 100)), None);
     }
 }
