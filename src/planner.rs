@@ -807,9 +807,9 @@ impl Planner {
         // per-step path polished to 262.37 kWs on the problem's grid, while the best
         // polish on the 0.5 s grid, 262.03 kWs there, resampled and polished on the
         // problem's grid ended at 265.26 (a hard launch on coarse steps is a different
-        // quadrature of the same drive: that plan evaluates to 263.08 kWs on 150 steps
-        // and 269.05 on 300). See *The direct candidates on the advisor's grid* in
-        // `docs/optimizer.md`.
+        // quadrature of the same drive: the best plan on 150 steps evaluates to
+        // 263.08 kWs there and to 269.05 resampled onto 300). See *The direct candidates
+        // on the advisor's grid* in `docs/optimizer.md`.
         let mut dp_in_time = |p: &Problem, settings: &DpSettings| {
             (!deadline.skips(clock, cut))
                 .then(|| {
