@@ -242,6 +242,13 @@ const RAW_SEED_DISTANCE_TOL: f64 = 1e-6;
 /// SQP iterations spent on each seed before the best is polished fully.
 pub const SCREEN_ITERATIONS: usize = 15;
 
+/// `problem` on `n` steps of the same trip (`None` if that grid cannot carry it).
+fn on_steps(problem: &Problem, n: usize) -> Option<Problem> {
+    let mut req = problem.request.clone();
+    req.grid = Grid::Steps(n);
+    Problem::new(problem.vehicle.clone(), problem.powertrain.clone(), req).ok()
+}
+
 /// Steps of the coarse grid on which the seeds are polished: Δt about 1.5 s, at least 60.
 fn coarse_steps(problem: &Problem) -> usize {
     ((problem.duration_s() / 1.5).round() as usize)
@@ -620,13 +627,9 @@ impl Planner {
     ) -> Plan {
         let t_start = clock.elapsed();
         let coarse_n = coarse_steps(problem);
-        let coarse = if coarse_n < problem.n_steps {
-            let mut req = problem.request.clone();
-            req.grid = Grid::Steps(coarse_n);
-            Problem::new(problem.vehicle.clone(), problem.powertrain.clone(), req).ok()
-        } else {
-            None
-        };
+        let coarse = (coarse_n < problem.n_steps)
+            .then(|| on_steps(problem, coarse_n))
+            .flatten();
         let stage_problem = coarse.as_ref().unwrap_or(problem);
         let same_grid = coarse.is_none();
         let mut screen = Planner::new(SqpSettings {
@@ -682,11 +685,7 @@ impl Planner {
             .is_none()
             .then(|| direct_grid_steps(problem))
             .flatten()
-            .and_then(|m| {
-                let mut req = problem.request.clone();
-                req.grid = Grid::Steps(m);
-                Problem::new(problem.vehicle.clone(), problem.powertrain.clone(), req).ok()
-            });
+            .and_then(|m| on_steps(problem, m));
         let dprob = direct_grid.as_ref().unwrap_or(problem);
         let relaxed = relaxed_in_time(dprob, deadline, cut, clock);
         let relaxed_paths = relaxed
