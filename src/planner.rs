@@ -42,20 +42,17 @@ fn seed_settings(problem: &Problem, grid: (f64, f64, f64, usize)) -> DpSettings 
 /// over [`dp::BINNED_MAX_STATES`] (long trips on fine grids) go without them.
 pub const BINNED_BINS: [usize; 2] = [50, 100];
 
-/// Step of the grid on which an unbudgeted cold start solves and polishes its direct DP
-/// candidates other than the per-step DP when the problem's grid is much finer
-/// ([`direct_grid_steps`]), s: the advisor's default Δt, on which the study's cells and
-/// the advisor's plans are solved (*The direct candidates on the advisor's grid* in
-/// `docs/optimizer.md`).
-pub const DIRECT_STEP_S: f64 = 0.5;
+/// The advisor's default Δt, s, on which the study's cells and the advisor's plans are
+/// solved: the yardstick of [`fine_grid`].
+pub const ADVISOR_STEP_S: f64 = 0.5;
 
-/// The number of steps of the grid of [`DIRECT_STEP_S`] for `problem` (its duration over
-/// that step, rounded), where the problem has at least 1.5 times as many and the grid at
-/// least 10; `None` elsewhere, and the direct candidates are polished on the problem's
-/// own grid.
-pub fn direct_grid_steps(problem: &Problem) -> Option<usize> {
-    let m = (problem.duration_s() / DIRECT_STEP_S).round() as usize;
-    (m >= 10 && 2 * problem.n_steps >= 3 * m).then_some(m)
+/// Whether `problem`'s grid is much finer than the advisor's: at least 1.5 times as many
+/// steps as a grid of [`ADVISOR_STEP_S`] over its duration (rounded), and that grid at
+/// least 10 steps. On such a grid an unbudgeted cold start polishes the per-step DP's path
+/// alone of the direct DP candidates (*Which direct polishes run* in `docs/optimizer.md`).
+pub fn fine_grid(problem: &Problem) -> bool {
+    let m = (problem.duration_s() / ADVISOR_STEP_S).round() as usize;
+    m >= 10 && 2 * problem.n_steps >= 3 * m
 }
 
 /// Pulse counts of the cold start's pulse-and-glide seeds ([`Problem::pulse_and_glide`]).
@@ -462,9 +459,8 @@ impl Planner {
     /// ([`dp::solve_relaxed`]) and the paths of the binned DPs at its multiplier
     /// ([`dp::solve_binned`], [`BINNED_BINS`]) polished there directly, and last the best
     /// unpolished profile on the problem's grid (as a budgeted start's first); the best is kept.
-    /// On a grid much finer than [`DIRECT_STEP_S`] ([`direct_grid_steps`]) the DP paths
-    /// but the per-step one are solved and polished on the grid of that step instead, and
-    /// the best of those polishes is resampled and polished on the problem's grid.
+    /// On a grid much finer than the advisor's ([`fine_grid`]) the per-step DP's path is
+    /// the only direct DP candidate.
     pub fn plan(&mut self, problem: &Problem) -> Plan {
         self.plan_with_clock(problem, &NoClock)
     }
@@ -677,17 +673,12 @@ impl Planner {
         // ([`dp::solve_relaxed`]; below, with the other direct candidates): under a
         // budget they come next, each polished with a quarter of the time left, as they
         // take milliseconds to find and often seed the best basin.
-        // Without a budget, on a grid much finer than the advisor's, the direct DP
-        // candidates below but the per-step DP are solved and polished on the grid of
-        // [`DIRECT_STEP_S`] ([`direct_grid_steps`]), and so is this DP.
-        let direct_grid = deadline
-            .0
-            .is_none()
-            .then(|| direct_grid_steps(problem))
-            .flatten()
-            .and_then(|m| on_steps(problem, m));
-        let dprob = direct_grid.as_ref().unwrap_or(problem);
-        let relaxed = relaxed_in_time(dprob, deadline, cut, clock);
+        // Without a budget, on a grid much finer than the advisor's ([`fine_grid`]), the
+        // direct DP candidates below but the per-step DP are left out, and so is this DP.
+        let per_step_only = deadline.0.is_none() && fine_grid(problem);
+        let relaxed = (!per_step_only)
+            .then(|| relaxed_in_time(problem, deadline, cut, clock))
+            .flatten();
         let relaxed_paths = relaxed
             .iter()
             .flat_map(|r| std::iter::once(&r.over).chain(&r.under));
@@ -779,8 +770,9 @@ impl Planner {
         // full polish cannot leave: vehicle 1 / map type 2, 350 m, N = 100 ended 0.8 %
         // above the optimum that IPOPT and this candidate find).
         //
-        // This path is polished twice: with the Hessian's augmentation, as every other
-        // candidate is, and without it (when it is on). From a raw DP path, a staircase
+        // This path is polished without the Hessian's augmentation, which every other
+        // candidate has as configured (it was polished with it too, and the per-step
+        // DP's path now takes that pass: below). From a raw DP path, a staircase
         // far above the optimum (vehicle 1 / map type 2 / 350 m, N = 300: 510.8 kWs
         // against 313.9), the augmentation's terms at the path's many kinks keep the
         // model pessimistic (actual decrease 1.0–1.4 × the predicted for 20 iterations,
@@ -796,19 +788,18 @@ impl Planner {
         // and 2100 m among them), and the coarse path's augmented pass it replaces was
         // never needed there. At N = 100 (1.4–2.3 steps per coarse stage) it was not
         // better and lost 0.7 % on vehicle 1 / map type 5 / 210 m, so there the coarse
-        // path keeps both passes.
+        // path kept both passes (until the measurement below: its augmented passes are
+        // no longer needed where there is no per-step DP either).
         //
-        // On the grid of [`DIRECT_STEP_S`] (when [`direct_grid_steps`] gives one) the
-        // DP paths but the per-step one are polished, and the best of them is resampled
-        // onto the problem's grid and polished there; the per-step DP, one stage per
-        // step of the problem, stays on the problem's grid. Its basin is one the coarser
-        // grid does not see: on vehicle 2 / map type 5 / 700 m at 7 m/s, N = 300, the
-        // per-step path polished to 262.37 kWs on the problem's grid, while the best
-        // polish on the 0.5 s grid, 262.03 kWs there, resampled and polished on the
-        // problem's grid ended at 265.26 (a hard launch on coarse steps is a different
-        // quadrature of the same drive: the best plan on 150 steps evaluates to
-        // 263.08 kWs there and to 269.05 resampled onto 300). See *The direct candidates
-        // on the advisor's grid* in `docs/optimizer.md`.
+        // Which of these polishes run is measured (*Which direct polishes run* in
+        // `docs/optimizer.md`): every polish of the cold start logged on the peer sweep's
+        // 120 problems (both QP solvers) and the 56 plans at Δt = 0.5 s, the ones left
+        // out below were never needed — without them the best of the others was as low,
+        // to 10⁻⁵ relative, in every one of the 296 plans. So on a grid much finer than
+        // the advisor's ([`fine_grid`]: N = 300 at 210–700 m in the sweep) only the
+        // per-step DP's path is polished; elsewhere the coarse path is polished without
+        // the augmentation only, the glide-resolving path and the relaxed DP's paths and
+        // the finer binned DP's with one kink weight each (below).
         let mut dp_in_time = |p: &Problem, settings: &DpSettings| {
             (!deadline.skips(clock, cut))
                 .then(|| {
@@ -817,18 +808,22 @@ impl Planner {
                 })
                 .flatten()
         };
-        let coarse_sol = dp_in_time(dprob, &DpSettings::coarse(dprob));
+        let coarse_sol = (!per_step_only)
+            .then(|| dp_in_time(problem, &DpSettings::coarse(problem)))
+            .flatten();
         let augment = self.sqp.settings.hessian_augment;
         let per_step_sol = (augment && 3 * DpSettings::coarse(problem).stages <= problem.n_steps)
             .then(|| dp_in_time(problem, &DpSettings::per_step(problem)))
             .flatten();
-        let glide_sol = DpSettings::glide_resolving(dprob).and_then(|s| dp_in_time(dprob, &s));
+        let glide_sol = DpSettings::glide_resolving(problem)
+            .filter(|_| !per_step_only)
+            .and_then(|s| dp_in_time(problem, &s));
         // At the relaxed DP's multiplier, the DPs over speed × distance in coarse bins
         // ([`dp::solve_binned`], [`BINNED_BINS`]), whose paths end within a bin of the
         // distance the relaxation jumps over (left out under a budget: 8–550 ms each).
         // Each bin count's search starts at the slack at which the one before found its
         // path ([`dp::solve_binned_from`]: the same path, without the rounds that fail).
-        let binned: Vec<dp::DpSolution> = match (&relaxed, deadline.0) {
+        let binned: Vec<(usize, dp::DpSolution)> = match (&relaxed, deadline.0) {
             (Some(r), None) => {
                 let lambda = r.multiplier_j_per_m;
                 let mut doublings = 0;
@@ -836,27 +831,31 @@ impl Planner {
                     .iter()
                     .filter_map(|&bins| {
                         let step = dp::RELAXED_SPEED_STEP_MPS;
-                        let b = dp::solve_binned_from(dprob, step, bins, lambda, doublings)?;
+                        let b = dp::solve_binned_from(problem, step, bins, lambda, doublings)?;
                         doublings = b.doublings;
-                        Some(b.solution)
+                        Some((bins, b.solution))
                     })
                     .collect()
             }
             _ => Vec::new(),
         };
-        // (DP path, Hessian augmentation, polished on a fresh QP workspace, on the
-        // problem's grid whatever `dprob` is)
-        let mut passes = Vec::with_capacity(5 + binned.len());
-        if augment {
-            let on_problem = per_step_sol.is_some();
-            let sol = per_step_sol.as_ref().or(coarse_sol.as_ref());
-            passes.push((sol, true, false, on_problem));
+        // (DP path, Hessian augmentation, kink weight, polished on a fresh QP workspace,
+        // second polish of the path before)
+        use KinkWeight::{AllSteps, OwnStep};
+        let mut polishes = Vec::with_capacity(8 + binned.len());
+        if let Some(sol) = per_step_sol.as_ref() {
+            polishes.push((sol, true, AllSteps, false, false));
+            polishes.push((sol, true, OwnStep, true, true));
         }
-        passes.push((coarse_sol.as_ref(), false, false, false));
+        if let Some(sol) = coarse_sol.as_ref() {
+            polishes.push((sol, false, AllSteps, false, false));
+        }
         // And a per-step DP on a speed grid fine enough for a glide, where the steps are
         // long ([`DpSettings::glide_resolving`]: the peer sweep's misses at N = 100),
         // polished with the Hessian's augmentation as configured.
-        passes.push((glide_sol.as_ref(), augment, false, false));
+        if let Some(sol) = glide_sol.as_ref() {
+            polishes.push((sol, augment, AllSteps, false, false));
+        }
         // And the two paths that bracket the distance in the DP with the distance
         // relaxed by a multiplier ([`dp::solve_relaxed`]: one stage per step, Δv =
         // 0.1 m/s, 12–13 backward passes in 20–60 ms at N = 300). On the 120 problems of
@@ -882,9 +881,23 @@ impl Planner {
         // (0.38 % at 700 m, N = 200; 0.07 %); fresh workspaces for the binned paths only
         // raised two (0.15 %, 0.27 %) and lowered two. Which basin a polish ends in is a
         // matter of the QP's rounding here, and the choice is measured, not derived.
+        //
+        // With the augmentation, the relaxed paths and the finer binned DP's (X/100) are
+        // polished with the own-step kink weight only, the coarser binned DP's with both
+        // (see below).
+        let one_kink = if augment { OwnStep } else { AllSteps };
         if deadline.0.is_none() {
-            passes.extend(relaxed_paths.map(|sol| (Some(sol), augment, true, false)));
-            passes.extend(binned.iter().map(|sol| (Some(sol), augment, true, false)));
+            polishes.extend(relaxed_paths.map(|sol| (sol, augment, one_kink, true, false)));
+            for (bins, sol) in &binned {
+                if *bins == BINNED_BINS[0] {
+                    polishes.push((sol, augment, AllSteps, true, false));
+                    if augment {
+                        polishes.push((sol, true, OwnStep, true, true));
+                    }
+                } else {
+                    polishes.push((sol, augment, one_kink, true, false));
+                }
+            }
         }
         // A polish on a fresh workspace depends on nothing but its start and settings, so
         // a path equal to one already polished that way would end where it ended: the
@@ -892,9 +905,10 @@ impl Planner {
         // problems, skipping the repeats saved 2 199 of 89 470 SQP iterations, 2.5 %,
         // and changed no plan).
         //
-        // Each path polished with the augmentation is polished a second time, on a fresh
-        // workspace, with the kink term weighted by each step's own curvature
-        // ([`KinkWeight::OwnStep`]) instead of also by the largest of all steps. The
+        // The per-step and the coarser binned DP's paths are polished a second time, on a
+        // fresh workspace, with the kink term weighted by each step's own curvature
+        // ([`KinkWeight::OwnStep`]) instead of also by the largest of all steps (every
+        // path polished with the augmentation was, until the measurement above). The
         // weight shapes the QP where both branches of eq. 10 are active, and the two
         // polishes of one path end in different local optima often enough to matter: on
         // the 120 problems of the peer sweep this lowered 5 plans by 0.01–0.48 % with
@@ -914,22 +928,11 @@ impl Planner {
         // every plan came out the same without them (119 to the last digit with Clarabel,
         // the 120th 1.5·10⁻⁸ lower; 120 with the reduced solver; 56 at the advisor's
         // Δt = 0.5 s), for 3.2 % fewer SQP iterations (Clarabel 99 462 → 96 276).
-        let polishes = passes.into_iter().flat_map(|(sol, pass, fresh, fine)| {
-            let own = pass.then_some((sol, pass, KinkWeight::OwnStep, true, fine));
-            std::iter::once((sol, pass, KinkWeight::AllSteps, fresh, fine)).chain(own)
-        });
         let mut polished_fresh: Vec<(&[f64], bool, KinkWeight)> = Vec::new();
-        // Whether the polish just before stopped as outclassed (a second polish, with
-        // its own-step weight, always follows the first of its path).
+        // Whether the polish just before stopped as outclassed.
         let mut twin_outclassed = false;
-        // The optima, best plan and iterations of the polishes on `dprob` when it is not
-        // the problem.
-        let mut d_known: Vec<KnownOptimum> = Vec::new();
-        let mut d_best: Option<Plan> = None;
-        let mut d_iterations = (0, 0);
-        for (sol, pass, kink_weight, fresh, fine) in polishes {
-            let Some(sol) = sol else { continue };
-            if std::mem::take(&mut twin_outclassed) && kink_weight == KinkWeight::OwnStep {
+        for (sol, pass, kink_weight, fresh, second) in polishes {
+            if std::mem::take(&mut twin_outclassed) && second {
                 continue;
             }
             if fresh {
@@ -951,34 +954,16 @@ impl Planner {
                 self.sqp.settings.hessian_augment = pass;
                 &mut *self
             };
-            let (on, known, best, iterations) = if fine || direct_grid.is_none() {
-                (problem, &mut known, &mut best, &mut iterations)
-            } else {
-                (dprob, &mut d_known, &mut d_best, &mut d_iterations)
-            };
-            planner.sqp.known_optima.clone_from(known);
+            planner.sqp.known_optima.clone_from(&known);
             if let Some(direct) =
-                planner.polish_until(on, &sol.profile, Start::Dp, deadline, cut, clock)
+                planner.polish_until(problem, &sol.profile, Start::Dp, deadline, cut, clock)
             {
-                planner.note_known(on, &direct, known);
+                planner.note_known(problem, &direct, &mut known);
                 twin_outclassed = direct.result.status == SqpStatus::Outclassed;
-                keep(on, best, direct, iterations);
+                keep(problem, &mut best, direct, &mut iterations);
             }
         }
         self.sqp.settings.hessian_augment = augment;
-        iterations.0 += d_iterations.0;
-        iterations.1 += d_iterations.1;
-        // The best polish on the grid of [`DIRECT_STEP_S`], resampled onto the problem's
-        // grid (and projected onto its linear constraints) and polished there.
-        if let Some(d) = d_best {
-            let guess = d.result.profile.resample(problem.n_steps);
-            let mut own = Planner::new(self.sqp.settings.clone());
-            own.sqp.known_optima.clone_from(&known);
-            if let Some(plan) = own.polish_until(problem, &guess, Start::Dp, deadline, cut, clock) {
-                own.note_known(problem, &plan, &mut known);
-                keep(problem, &mut best, plan, &mut iterations);
-            }
-        }
         // And the pulse-and-glide seed of least energy on the problem's grid, where its
         // pulses and glides are exact rather than resampled.
         let in_time = !deadline.skips(clock, cut);
@@ -1141,19 +1126,19 @@ mod tests {
         Problem::new(car, pt, req).unwrap()
     }
 
-    /// The direct candidates move to the 0.5 s grid only where the problem's grid is at
-    /// least 1.5 times finer: 350 m at 7 m/s lasts 50 s, 100 steps of 0.5 s.
+    /// A grid is fine where it has at least 1.5 times as many steps as the advisor's:
+    /// 350 m at 7 m/s lasts 50 s, 100 steps of 0.5 s.
     #[test]
-    fn the_direct_grid_is_the_advisors_step_on_much_finer_grids_only() {
-        assert_eq!(direct_grid_steps(&trip(350.0, 7.0, 300)), Some(100));
-        assert_eq!(direct_grid_steps(&trip(350.0, 7.0, 150)), Some(100));
-        assert_eq!(direct_grid_steps(&trip(350.0, 7.0, 149)), None);
-        assert_eq!(direct_grid_steps(&trip(350.0, 7.0, 100)), None);
+    fn a_fine_grid_has_half_again_the_advisors_steps() {
+        assert!(fine_grid(&trip(350.0, 7.0, 300)));
+        assert!(fine_grid(&trip(350.0, 7.0, 150)));
+        assert!(!fine_grid(&trip(350.0, 7.0, 149)));
+        assert!(!fine_grid(&trip(350.0, 7.0, 100)));
         // 210 m lasts 30 s: 60 steps of 0.5 s against 100 of 0.3 s.
-        assert_eq!(direct_grid_steps(&trip(210.0, 7.0, 100)), Some(60));
+        assert!(fine_grid(&trip(210.0, 7.0, 100)));
         // 2100 m at 7 m/s on 300 steps of 1 s: coarser than 0.5 s already.
-        assert_eq!(direct_grid_steps(&trip(2100.0, 7.0, 300)), None);
+        assert!(!fine_grid(&trip(2100.0, 7.0, 300)));
         // A trip of under 5 s has no grid of 10 steps of 0.5 s (8 m at 2 m/s: 4 s).
-        assert_eq!(direct_grid_steps(&trip(8.0, 2.0, 100)), None);
+        assert!(!fine_grid(&trip(8.0, 2.0, 100)));
     }
 }

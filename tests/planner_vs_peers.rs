@@ -151,11 +151,12 @@ fn planner_seeds_from_the_binned_dp_where_the_relaxation_jumps_over_the_distance
 /// polished fine oracle's 178.12. A binned DP path polished on a fresh planner ends at
 /// 177.37; polished after the candidates before it, on their QP workspace, whose steps
 /// agree with a fresh one's only to the QP tolerance, it ended in another basin. The
-/// relaxed and binned paths are now each polished on a fresh workspace. (At N = 300
-/// they are polished on the 0.5 s grid now, `planner::direct_grid_steps`, and the best
-/// of them resampled; the plan, 175.00 kWs, is the same.)
+/// relaxed and binned paths are now each polished on a fresh workspace. (At N = 300,
+/// a grid much finer than the advisor's, `planner::fine_grid`, they are no longer
+/// polished at all; the plan, 175.00 kWs, is the same, found by the polish of the best
+/// unpolished profile.)
 #[test]
-fn planner_polishes_the_relaxed_and_binned_paths_on_fresh_workspaces() {
+fn planner_reaches_the_fresh_workspace_optimum_of_type1_type5_700m() {
     let p = problem("type1", "type5", 700.0, 7.0, 300);
     let e = Planner::default().plan(&p).result.energy.total_j / 1e3;
     assert!(
@@ -183,10 +184,10 @@ fn a_polish_on_a_fresh_planner_depends_only_on_its_start() {
 fn planner_polishes_the_direct_paths_with_both_kink_weights() {
     // Vehicle 2 / map type 5 / 700 m at 7 m/s, N = 300: 263.27 kWs with one kink weight
     // (every solver of the peer sweep at 5743c41 above that); the per-step DP's path
-    // polished with the kink term on each step's own curvature ends at 262.01. That
-    // path stays on the problem's grid when the other direct candidates move to the
-    // 0.5 s grid (`planner::direct_grid_steps`): polished there with them, the plan
-    // ended at 262.92 (reduced QP solver).
+    // polished with the kink term on each step's own curvature ends at 262.01. On
+    // this grid, much finer than the advisor's (`planner::fine_grid`), that path is the
+    // only direct DP candidate; polished on the 0.5 s grid with the others instead,
+    // the plan ended at 262.92 (reduced QP solver).
     let p = problem("type2", "type5", 700.0, 7.0, 300);
     let plan = Planner::default().plan(&p).result;
     let e = plan.energy.total_j / 1e3;
