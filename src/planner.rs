@@ -49,7 +49,9 @@ pub const ADVISOR_STEP_S: f64 = 0.5;
 /// Whether `problem`'s grid is much finer than the advisor's: at least 1.5 times as many
 /// steps as a grid of [`ADVISOR_STEP_S`] over its duration (rounded), and that grid at
 /// least 10 steps. On such a grid an unbudgeted cold start polishes the per-step DP's path
-/// alone of the direct DP candidates (*Which direct polishes run* in `docs/optimizer.md`).
+/// alone of the direct DP candidates, and none where there is no per-step DP (fewer than
+/// three steps per coarse DP stage: trips under about 44 s) (*Which direct polishes run*
+/// in `docs/optimizer.md`).
 pub fn fine_grid(problem: &Problem) -> bool {
     let m = (problem.duration_s() / ADVISOR_STEP_S).round() as usize;
     m >= 10 && 2 * problem.n_steps >= 3 * m
@@ -459,8 +461,8 @@ impl Planner {
     /// ([`dp::solve_relaxed`]) and the paths of the binned DPs at its multiplier
     /// ([`dp::solve_binned`], [`BINNED_BINS`]) polished there directly, and last the best
     /// unpolished profile on the problem's grid (as a budgeted start's first); the best is kept.
-    /// On a grid much finer than the advisor's ([`fine_grid`]) the per-step DP's path is
-    /// the only direct DP candidate.
+    /// On a grid much finer than the advisor's ([`fine_grid`]) the per-step DP's path, if
+    /// there is one, is the only direct DP candidate.
     pub fn plan(&mut self, problem: &Problem) -> Plan {
         self.plan_with_clock(problem, &NoClock)
     }
@@ -796,8 +798,9 @@ impl Planner {
         // 120 problems (both QP solvers) and the 56 plans at Δt = 0.5 s, the ones left
         // out below were never needed — without them the best of the others was as low,
         // to 10⁻⁵ relative, in every one of the 296 plans. So on a grid much finer than
-        // the advisor's ([`fine_grid`]: N = 300 at 210–700 m in the sweep) only the
-        // per-step DP's path is polished; elsewhere the coarse path is polished without
+        // the advisor's ([`fine_grid`]: N = 300 at 210–700 m and N = 100 at 210 m in the
+        // sweep) only the per-step DP's path is polished, where there is one (not on
+        // 210 m at N = 100, which then has no direct candidate); elsewhere the coarse path is polished without
         // the augmentation only, the glide-resolving path and the relaxed DP's paths and
         // the finer binned DP's with one kink weight each (below).
         let mut dp_in_time = |p: &Problem, settings: &DpSettings| {
